@@ -1,0 +1,49 @@
+"""Exception hierarchy of mbuq.
+
+Every class also subclasses the builtin exception a caller would expect, so
+``except ValueError`` keeps working, while ``except MbuqError`` catches
+everything the library raises on purpose.
+"""
+
+from __future__ import annotations
+
+
+class MbuqError(Exception):
+    """Base class of every error raised on purpose by mbuq."""
+
+
+class DistributionError(MbuqError, ValueError):
+    """A probability distribution was given invalid parameters."""
+
+
+class BasisMismatchError(MbuqError, ValueError):
+    """Two polynomial-chaos quantities on different bases were combined."""
+
+
+class RandomCollapseError(MbuqError, TypeError):
+    """A random quantity was used where a single number is required.
+
+    Raised by ``float()``, ``int()`` and ``bool()`` of a polynomial-chaos
+    quantity, and by order-based operations (comparisons, ``maximum``,
+    ``floor``, ...) that have no meaning for a random variable.
+    """
+
+
+class ProblemFileError(MbuqError, ValueError):
+    """A problem file is malformed or inconsistent."""
+
+
+class UnsafeExpressionError(ProblemFileError):
+    """An expression uses syntax outside the whitelist (calls, attributes, ...)."""
+
+
+class AssemblyError(MbuqError, RuntimeError):
+    """The mechanism cannot be assembled (no real solution) for some inputs."""
+
+
+class ConvergenceError(MbuqError, RuntimeError):
+    """An iterative solver did not converge within its iteration budget."""
+
+
+class SingularConfigurationError(MbuqError, RuntimeError):
+    """A constraint Jacobian is singular: the mechanism is at a singular configuration."""
