@@ -1,6 +1,8 @@
 """Polynomial chaos: distributions, orthogonal polynomials, bases, quadrature,
 projection and intrusive arithmetic. Knows nothing of mechanics."""
 
+from . import polynomials
+from .basis import Basis, as_basis
 from .distributions import (
     Beta,
     Distribution,
@@ -10,6 +12,15 @@ from .distributions import (
     Uniform,
     distribution_from_dict,
 )
+from .expansion import PolynomialChaos
+from .multi_index import hyperbolic, multi_indices, n_terms_total, tensor, total_order
+from .projection import fit, project
+from .quadrature import Grid, smolyak_grid, tensor_grid
+from .triple_product import galerkin_matrix, galerkin_product, triple_product
+
+from . import algebra  # noqa: E402  (registers nothing; imported for the public namespace)
+
+PCEArray = PolynomialChaos
 
 __all__ = [
     "Distribution",
@@ -19,4 +30,23 @@ __all__ = [
     "Exponential",
     "Gamma",
     "distribution_from_dict",
+    "polynomials",
+    "Basis",
+    "as_basis",
+    "total_order",
+    "tensor",
+    "hyperbolic",
+    "multi_indices",
+    "n_terms_total",
+    "Grid",
+    "tensor_grid",
+    "smolyak_grid",
+    "PolynomialChaos",
+    "PCEArray",
+    "project",
+    "fit",
+    "triple_product",
+    "galerkin_product",
+    "galerkin_matrix",
+    "algebra",
 ]

@@ -1,0 +1,340 @@
+"""Intrusive polynomial chaos arithmetic: how each numpy operation acts on expansions.
+
+Operations are grouped in behaviour tables (after pint's ``numpy_func``):
+
+- **linear** (add, subtract, negative, multiply or divide by a deterministic
+  value, sums, reshapes, stacking): coefficient by coefficient, *exact*.
+- **bilinear** (multiply, matmul, dot, square of random values): the Galerkin
+  product with the cached triple-product tensor, i.e. the *exact projection*
+  of the product of the two truncated expansions.
+- **smooth** (sin, cos, tan, sqrt, exp, log, arctan2, power, division by a
+  random value, ...): pseudo-spectral projection — the function is applied at
+  the nodes of a quadrature grid and the result projected back onto the
+  basis. This is an approximation: it is the projection of ``f(x_P)`` up to
+  the quadrature's aliasing error (see :func:`projection_grid`).
+- **order-based** (comparisons, maximum, floor, sign, abs, ...): raise
+  :class:`~mbuq.errors.RandomCollapseError`; such operations turn a random
+  value into a branch, which has no polynomial meaning.
+
+Anything not listed returns ``NotImplemented`` (numpy then raises TypeError).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..errors import BasisMismatchError, RandomCollapseError
+from .basis import Basis
+from .expansion import PolynomialChaos
+from .quadrature import Grid, smolyak_grid, tensor_grid
+from .triple_product import galerkin_product
+
+__all__ = ["apply_ufunc", "apply_function", "projection_grid", "check_same_basis"]
+
+# Largest tensor grid used for pseudo-spectral projection before switching to Smolyak.
+MAX_TENSOR_NODES = 20_000
+
+_LINEAR_UNARY = {"negative", "positive", "conjugate"}
+_SMOOTH_UNARY = {
+    "sin", "cos", "tan", "arcsin", "arccos", "arctan", "sinh", "cosh", "tanh",
+    "arcsinh", "arccosh", "arctanh", "exp", "exp2", "expm1", "log", "log2", "log10",
+    "log1p", "sqrt", "cbrt", "reciprocal", "deg2rad", "rad2deg", "radians", "degrees",
+}
+_SMOOTH_BINARY = {"arctan2", "power", "float_power", "hypot"}
+_ORDER_BASED = {
+    "greater", "greater_equal", "less", "less_equal", "equal", "not_equal",
+    "maximum", "minimum", "fmax", "fmin", "floor", "ceil", "trunc", "rint", "sign",
+    "absolute", "fabs", "heaviside", "logical_and", "logical_or", "logical_not",
+    "logical_xor", "isfinite", "isnan", "isinf", "signbit", "remainder", "fmod",
+    "floor_divide", "mod", "divmod",
+}
+
+
+def check_same_basis(first: Basis, second: Basis) -> None:
+    """Raise :class:`BasisMismatchError` unless the two bases are the same."""
+    if first is not second and first != second:
+        raise BasisMismatchError(
+            f"cannot combine polynomial chaos quantities on different bases: {first!r} and {second!r}"
+        )
+
+
+def _common_basis(values) -> Basis:
+    basis = None
+    for value in values:
+        if isinstance(value, PolynomialChaos):
+            if basis is None:
+                basis = value.basis
+            else:
+                check_same_basis(basis, value.basis)
+    return basis
+
+
+def _lift(coefficients: np.ndarray, ndim: int) -> np.ndarray:
+    """Insert axes after the term axis so the trailing shape has ``ndim`` dimensions."""
+    missing = ndim - (coefficients.ndim - 1)
+    if missing <= 0:
+        return coefficients
+    return coefficients.reshape(coefficients.shape[:1] + (1,) * missing + coefficients.shape[1:])
+
+
+def _coefficients(value, basis: Basis, ndim: int) -> np.ndarray:
+    """Coefficients of a random or deterministic value, lifted to ``ndim`` trailing dims."""
+    if isinstance(value, PolynomialChaos):
+        return _lift(value.coefficients, ndim)
+    value = np.asarray(value, dtype=float)
+    coefficients = np.zeros((basis.n_terms,) + value.shape)
+    coefficients[0] = value
+    return _lift(coefficients, ndim)
+
+
+def _ndim(value) -> int:
+    return value.ndim if isinstance(value, PolynomialChaos) else np.ndim(value)
+
+
+# -- pseudo-spectral projection --------------------------------------------------
+def projection_grid(basis: Basis) -> Grid:
+    """The quadrature grid of pseudo-spectral projections on ``basis`` (cached on it).
+
+    A tensor Gauss grid with ``2 p_j + 1`` nodes in variable ``j`` (``p_j``
+    its highest degree), exact to degree ``4 p_j + 1``: enough to project
+    exactly any polynomial of degree up to three in the expansions (e.g.
+    ``x**3``), which keeps the aliasing error of smooth functions far below
+    their truncation error. When that grid would exceed ``MAX_TENSOR_NODES``
+    nodes, a Smolyak grid of level ``2 p`` (exact to total degree ``4p + 1``)
+    is used instead.
+    """
+    grid = basis._cache.get("projection_grid")
+    if grid is None:
+        counts = 2 * basis.max_degrees + 1
+        if np.prod(counts.astype(float)) <= MAX_TENSOR_NODES:
+            grid = tensor_grid(basis.distributions, counts)
+        else:
+            grid = smolyak_grid(basis.distributions, 2 * basis.order)
+        basis._cache["projection_grid"] = grid
+        # The design matrix scaled for projection: c_i = Σ_k P[i, k] f(ζ_k).
+        design = basis.evaluate(grid.nodes)
+        basis._cache["projection_design"] = design
+        basis._cache["projection_operator"] = (design * grid.weights[:, None]).T / basis.norms[:, None]
+    return grid
+
+
+def _at_nodes(value, basis: Basis, ndim: int):
+    if isinstance(value, PolynomialChaos):
+        design = basis._cache["projection_design"]
+        return _lift(np.tensordot(design, value.coefficients, axes=(1, 0)), ndim)
+    return np.asarray(value, dtype=float)
+
+
+def _pseudo_spectral(func, inputs, basis: Basis) -> PolynomialChaos:
+    projection_grid(basis)
+    ndim = max(_ndim(v) for v in inputs)
+    values = [_at_nodes(v, basis, ndim) for v in inputs]
+    with np.errstate(all="ignore"):
+        result = func(*values)
+    if not np.all(np.isfinite(result)):
+        name = getattr(func, "__name__", str(func))
+        raise FloatingPointError(
+            f"{name} of a random quantity is not finite at some quadrature nodes "
+            "(argument outside the function's domain somewhere in the parameter support)"
+        )
+    operator = basis._cache["projection_operator"]
+    coefficients = np.tensordot(operator, result, axes=(1, 0))
+    return PolynomialChaos(coefficients, basis)
+
+
+# -- ufuncs ----------------------------------------------------------------------
+def apply_ufunc(ufunc, method, inputs, kwargs):
+    """``__array_ufunc__`` of :class:`PolynomialChaos`, dispatched by behaviour table."""
+    name = ufunc.__name__
+    if name in _ORDER_BASED:
+        raise RandomCollapseError(
+            f"np.{name} is order-based and undefined for random quantities; "
+            "apply it to .mean or to samples instead"
+        )
+    if method != "__call__" or kwargs.get("out") is not None or kwargs.get("where", True) is not True:
+        return NotImplemented
+    if any(not isinstance(v, (PolynomialChaos, np.ndarray, float, int, np.number, list, tuple))
+           for v in inputs):
+        return NotImplemented
+    basis = _common_basis(inputs)
+    ndim = max(_ndim(v) for v in inputs)
+
+    if name in _LINEAR_UNARY:
+        return PolynomialChaos(ufunc(inputs[0].coefficients), basis)
+    if name in ("add", "subtract"):
+        a, b = (_coefficients(v, basis, ndim) for v in inputs)
+        return PolynomialChaos(ufunc(a, b), basis)
+    if name == "multiply":
+        a, b = inputs
+        if isinstance(a, PolynomialChaos) and isinstance(b, PolynomialChaos):
+            return PolynomialChaos(
+                galerkin_product(basis, _lift(a.coefficients, ndim), _lift(b.coefficients, ndim)),
+                basis,
+            )
+        random, constant = (a, b) if isinstance(a, PolynomialChaos) else (b, a)
+        return PolynomialChaos(_lift(random.coefficients, ndim) * np.asarray(constant, float), basis)
+    if name == "square":
+        x = inputs[0]
+        return PolynomialChaos(galerkin_product(basis, x.coefficients, x.coefficients), basis)
+    if name in ("divide", "true_divide"):
+        a, b = inputs
+        if not isinstance(b, PolynomialChaos):
+            return PolynomialChaos(_lift(a.coefficients, ndim) / np.asarray(b, float), basis)
+        return _pseudo_spectral(np.divide, inputs, basis)
+    if name == "matmul":
+        return _matmul(*inputs)
+    if name in _SMOOTH_UNARY or name in _SMOOTH_BINARY:
+        return _pseudo_spectral(ufunc, inputs, basis)
+    return NotImplemented
+
+
+def _matmul(a, b):
+    # Through elementwise products and a sum: the sum is linear, so this equals
+    # the Galerkin matmul, and vectors follow numpy's promotion rules.
+    a_vector, b_vector = _ndim(a) == 1, _ndim(b) == 1
+    if _ndim(a) == 0 or _ndim(b) == 0:
+        raise ValueError("matmul: input operand does not have enough dimensions")
+    a = a[None, :] if a_vector else a
+    b = b[:, None] if b_vector else b
+    a_expanded = _expand(a, -1)
+    b_expanded = _expand(b, -3)
+    product = np.multiply(a_expanded, b_expanded)
+    out = np.sum(product, axis=-2)
+    if a_vector:
+        out = out[..., 0, :]
+    if b_vector:
+        out = out[..., 0]
+    return out
+
+
+def _expand(value, axis):
+    if isinstance(value, PolynomialChaos):
+        return np.expand_dims(value, axis)
+    return np.expand_dims(np.asarray(value, dtype=float), axis)
+
+
+# -- array functions --------------------------------------------------------------
+def _axis_on_coefficients(axis, ndim):
+    if axis is None:
+        return tuple(range(1, ndim + 1))
+    if isinstance(axis, tuple):
+        return tuple(a % ndim + 1 for a in axis)
+    return axis % ndim + 1
+
+
+def _sum(a, axis=None, keepdims=False, **unused):
+    return PolynomialChaos(
+        np.sum(a.coefficients, axis=_axis_on_coefficients(axis, a.ndim), keepdims=keepdims), a.basis
+    )
+
+
+def _mean(a, axis=None, keepdims=False, **unused):
+    return PolynomialChaos(
+        np.mean(a.coefficients, axis=_axis_on_coefficients(axis, a.ndim), keepdims=keepdims), a.basis
+    )
+
+
+def _join(func, arrays, axis=0, **unused):
+    arrays = list(arrays)
+    basis = _common_basis(arrays)
+    ndim = max(_ndim(v) for v in arrays)
+    coefficient_arrays = [_coefficients(v, basis, _ndim(v)) for v in arrays]
+    out_ndim = ndim + (1 if func is np.stack else 0)
+    return PolynomialChaos(func(coefficient_arrays, axis=axis % out_ndim + 1), basis)
+
+
+def _stack(arrays, axis=0, **unused):
+    return _join(np.stack, arrays, axis)
+
+
+def _concatenate(arrays, axis=0, **unused):
+    return _join(np.concatenate, arrays, axis)
+
+
+def _reshape(a, *args, **kwargs):
+    shape = kwargs.get("newshape", kwargs.get("shape", args[0] if args else None))
+    shape = (shape,) if isinstance(shape, (int, np.integer)) else tuple(shape)
+    return a.reshape(shape)
+
+
+def _transpose(a, axes=None):
+    return a.transpose(axes) if axes is not None else a.transpose()
+
+
+def _moveaxis(a, source, destination):
+    src = np.atleast_1d(source) % a.ndim + 1
+    dst = np.atleast_1d(destination) % a.ndim + 1
+    return PolynomialChaos(np.moveaxis(a.coefficients, tuple(src), tuple(dst)), a.basis)
+
+
+def _swapaxes(a, axis1, axis2):
+    return PolynomialChaos(
+        np.swapaxes(a.coefficients, axis1 % a.ndim + 1, axis2 % a.ndim + 1), a.basis
+    )
+
+
+def _expand_dims(a, axis):
+    return PolynomialChaos(np.expand_dims(a.coefficients, axis % (a.ndim + 1) + 1), a.basis)
+
+
+def _squeeze(a, axis=None):
+    axis = tuple(range(1, a.ndim + 1)) if axis is None else _axis_on_coefficients(axis, a.ndim)
+    axis = tuple(ax for ax in np.atleast_1d(axis) if a.coefficients.shape[ax] == 1)
+    return PolynomialChaos(np.squeeze(a.coefficients, axis=axis), a.basis)
+
+
+def _broadcast_to(a, shape, **unused):
+    shape = (shape,) if isinstance(shape, (int, np.integer)) else tuple(shape)
+    return PolynomialChaos(
+        np.broadcast_to(a.coefficients, (a.basis.n_terms,) + shape).copy(), a.basis
+    )
+
+
+def _dot(a, b, out=None):
+    if _ndim(a) == 0 or _ndim(b) == 0:
+        return np.multiply(a, b)
+    return _matmul(a, b)
+
+
+def _where(condition, x, y):
+    if isinstance(condition, PolynomialChaos):
+        raise RandomCollapseError("np.where with a random condition is order-based and undefined")
+    basis = _common_basis([x, y])
+    ndim = max(_ndim(x), _ndim(y), np.ndim(condition))
+    a, b = _coefficients(x, basis, ndim), _coefficients(y, basis, ndim)
+    return PolynomialChaos(np.where(np.asarray(condition, bool), a, b), basis)
+
+
+def _zeros_like(a, *args, **kwargs):
+    return PolynomialChaos(np.zeros_like(a.coefficients), a.basis)
+
+
+def _ones_like(a, *args, **kwargs):
+    return PolynomialChaos.constant(np.ones(a.shape), a.basis)
+
+
+_FUNCTIONS = {
+    np.sum: _sum,
+    np.mean: _mean,
+    np.stack: _stack,
+    np.concatenate: _concatenate,
+    np.reshape: _reshape,
+    np.transpose: _transpose,
+    np.moveaxis: _moveaxis,
+    np.swapaxes: _swapaxes,
+    np.expand_dims: _expand_dims,
+    np.squeeze: _squeeze,
+    np.broadcast_to: _broadcast_to,
+    np.dot: _dot,
+    np.where: _where,
+    np.zeros_like: _zeros_like,
+    np.ones_like: _ones_like,
+}
+
+
+def apply_function(func, types, args, kwargs):
+    """``__array_function__`` of :class:`PolynomialChaos`: the table above, else NotImplemented."""
+    handler = _FUNCTIONS.get(func)
+    if handler is None:
+        return NotImplemented
+    return handler(*args, **kwargs)

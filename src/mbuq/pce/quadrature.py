@@ -1,0 +1,135 @@
+"""Multivariate quadrature in germ space: tensor Gauss grids and Smolyak sparse grids.
+
+Both work for any mix of Askey families, one Gauss rule per variable. Weights
+are for the joint probability density of the germs, so they sum to 1.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from itertools import product
+from math import comb
+
+import numpy as np
+
+from . import polynomials
+from .distributions import Distribution
+
+__all__ = ["Grid", "tensor_grid", "smolyak_grid", "gauss"]
+
+
+@dataclass(frozen=True)
+class Grid:
+    """Quadrature nodes and weights in germ space.
+
+    Attributes
+    ----------
+    nodes : ndarray, shape (n_nodes, n_vars)
+        Germ values ``ζ``.
+    weights : ndarray, shape (n_nodes,)
+        Weights; they sum to 1 (Smolyak weights may be negative).
+    kind : str
+        ``"tensor"`` or ``"smolyak"``.
+    """
+
+    nodes: np.ndarray
+    weights: np.ndarray
+    kind: str
+
+    @property
+    def n_nodes(self) -> int:
+        return self.nodes.shape[0]
+
+    def integrate(self, values) -> np.ndarray:
+        """``Σ_k w_k f(ζ_k)`` for values of shape ``(n_nodes, ...)``."""
+        return np.tensordot(self.weights, np.asarray(values, dtype=float), axes=(0, 0))
+
+
+def _families(distributions):
+    if isinstance(distributions, Distribution):
+        distributions = (distributions,)
+    return tuple(d.family for d in distributions)
+
+
+def gauss(distribution: Distribution, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """1-D Gauss rule with ``n`` nodes for a distribution's germ; exact to degree ``2n - 1``."""
+    return polynomials.gauss(distribution.family, n)
+
+
+def _tensor(rules) -> tuple[np.ndarray, np.ndarray]:
+    nodes = np.stack(np.meshgrid(*[r[0] for r in rules], indexing="ij"), axis=-1)
+    weights = np.ones(())
+    for r in rules:
+        weights = np.multiply.outer(weights, r[1])
+    return nodes.reshape(-1, len(rules)), weights.reshape(-1)
+
+
+def tensor_grid(distributions, n) -> Grid:
+    """Tensor product of Gauss rules.
+
+    Parameters
+    ----------
+    distributions : Distribution or sequence of Distribution
+        One per germ.
+    n : int or sequence of int
+        Nodes per variable; exact for polynomials of degree ``≤ 2n_j - 1`` in
+        each variable ``j``.
+    """
+    families = _families(distributions)
+    counts = np.broadcast_to(np.asarray(n, dtype=int), (len(families),))
+    nodes, weights = _tensor([polynomials.gauss(f, int(m)) for f, m in zip(families, counts)])
+    return Grid(nodes, weights, "tensor")
+
+
+def smolyak_grid(distributions, level: int) -> Grid:
+    """Smolyak sparse grid (combination technique) of 1-D Gauss rules.
+
+    The 1-D rule of index ``i ≥ 1`` has ``i`` nodes (exact to degree
+    ``2i - 1``). With ``d`` variables the grid sums the tensor rules of the
+    indices with ``max(d, level + 1) ≤ |i| ≤ level + d``, weighted by
+    ``(-1)^(level + d - |i|) C(d - 1, level + d - |i|)``. It is exact for every
+    polynomial of *total* degree ``≤ 2 level + 1``. Coincident nodes are merged.
+
+    Parameters
+    ----------
+    distributions : Distribution or sequence of Distribution
+        One per germ.
+    level : int
+        Accuracy level ``≥ 0``; level 0 is the one-node (mean) rule.
+    """
+    families = _families(distributions)
+    d = len(families)
+    level = int(level)
+    if level < 0:
+        raise ValueError(f"Smolyak level must be >= 0, got {level}")
+    top = level + d
+    chunks_nodes, chunks_weights = [], []
+    for total in range(max(d, top - d + 1), top + 1):
+        coefficient = (-1) ** (top - total) * comb(d - 1, top - total)
+        for index in _indices_with_sum(d, total):
+            nodes, weights = _tensor([polynomials.gauss(f, i) for f, i in zip(families, index)])
+            chunks_nodes.append(nodes)
+            chunks_weights.append(coefficient * weights)
+    nodes = np.concatenate(chunks_nodes)
+    weights = np.concatenate(chunks_weights)
+    # Symmetric rules share nodes (e.g. 0 for odd counts); merge them by
+    # rounding to a grid far finer than any node spacing.
+    keys = np.round(nodes, 12)
+    unique, inverse = np.unique(keys, axis=0, return_inverse=True)
+    merged = np.zeros(unique.shape[0])
+    np.add.at(merged, inverse.reshape(-1), weights)
+    first = np.zeros(unique.shape[0], dtype=int)
+    first[inverse.reshape(-1)[::-1]] = np.arange(nodes.shape[0])[::-1]
+    keep = merged != 0.0
+    return Grid(nodes[first][keep], merged[keep], "smolyak")
+
+
+def _indices_with_sum(d: int, total: int):
+    """Tuples of ``d`` integers ``≥ 1`` summing to ``total``."""
+    if d == 1:
+        if total >= 1:
+            yield (total,)
+        return
+    for first in range(1, total - d + 2):
+        for rest in _indices_with_sum(d - 1, total - first):
+            yield (first,) + rest
