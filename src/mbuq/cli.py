@@ -41,7 +41,10 @@ _COMMANDS = [_add_demo]
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = _Parser(prog="mbuq", description=__doc__.splitlines()[0])
+    parser = _Parser(
+        prog="mbuq",
+        description="Uncertainty propagation through multibody systems with polynomial chaos.",
+    )
     parser.add_argument("--version", action="version", version=f"mbuq {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     for add in _COMMANDS:
