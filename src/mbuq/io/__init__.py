@@ -1,1 +1,5 @@
-"""mbuq.io"""
+"""mbuq.io: reading problem files (format: docs/problem-files.md)."""
+
+from .problem_file import SECTIONS, load, loads
+
+__all__ = ["load", "loads", "SECTIONS"]

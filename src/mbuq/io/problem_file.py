@@ -1,0 +1,385 @@
+"""Reading and validating TOML problem files (format: ``docs/problem-files.md``).
+
+:func:`load` reads a file, :func:`loads` a string; both return a
+:class:`~mbuq.model.problem.Problem` or raise
+:class:`~mbuq.errors.ProblemFileError` (a ``ValueError``) whose message names
+the file, the key and the offending value. Expressions are parsed by the
+whitelisting parser of :mod:`mbuq.model.expressions`; nothing in a file is
+ever executed.
+"""
+
+from __future__ import annotations
+
+import keyword
+import math
+import tomllib
+from pathlib import Path
+
+import sympy
+
+from ..errors import DistributionError, ProblemFileError
+from ..model.expressions import RESERVED, parse_expression, parse_value
+from ..model.problem import (
+    Coordinate,
+    Equation,
+    Parameter,
+    Problem,
+    RandomVariable,
+    TimeGrid,
+)
+from ..pce.distributions import Normal, Uniform, distribution_from_dict
+
+__all__ = ["load", "loads", "SECTIONS"]
+
+#: Top-level keys a problem file may hold. Later analyses add their sections here.
+SECTIONS = (
+    "name",
+    "description",
+    "parameters",
+    "germs",
+    "coordinates",
+    "constraints",
+    "outputs",
+    "motion",
+    "analysis",
+)
+
+_GERM_SHORTHANDS = {"uniform": lambda: Uniform(-1.0, 1.0), "normal": lambda: Normal(0.0, 1.0)}
+_DRIVEN_KEYS = ("driven", "value", "velocity", "acceleration")
+_DEPENDENT_KEYS = ("driven", "guess")
+
+
+def load(path) -> Problem:
+    """Read and validate a TOML problem file.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The file. Messages name it as given.
+
+    Returns
+    -------
+    Problem
+
+    Raises
+    ------
+    ProblemFileError
+        If the file cannot be read, is not TOML, or is invalid; the message
+        names the file, key and value.
+    """
+    source = str(path)
+    try:
+        text = Path(path).read_text(encoding="utf-8")
+    except OSError as exc:
+        raise ProblemFileError(f"{source}: cannot read the problem file ({exc.strerror})") from None
+    except UnicodeDecodeError as exc:
+        raise ProblemFileError(f"{source}: not UTF-8 text ({exc.reason})") from None
+    return loads(text, source=source)
+
+
+def loads(text: str, source: str = "<string>") -> Problem:
+    """Parse and validate a problem given as TOML text; ``source`` names it in messages."""
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ProblemFileError(f"{source}: not valid TOML: {exc}") from None
+    return _Loader(data, source).problem()
+
+
+class _Loader:
+    def __init__(self, data: dict, source: str):
+        self.data, self.source = data, source
+        self.symbols: dict[str, sympy.Symbol] = {"t": sympy.Symbol("t", real=True)}
+        self.declared: dict[str, str] = {}  # name -> section, to refuse duplicates
+
+    # -- helpers ---------------------------------------------------------------
+    def err(self, key: str, value, reason: str) -> ProblemFileError:
+        shown = f" = {value!r}" if value is not None else ""
+        return ProblemFileError(f"{self.source}: {key}{shown}: {reason}")
+
+    def where(self, key: str) -> str:
+        return f"{self.source}: {key}"
+
+    def table(self, name: str, required: bool = False) -> dict:
+        value = self.data.get(name)
+        if value is None:
+            if required:
+                raise self.err(f"[{name}]", None, "this section is required")
+            return {}
+        if not isinstance(value, dict):
+            raise self.err(name, value, f"expected a table [{name}]")
+        return value
+
+    def declare(self, section: str, name: str) -> sympy.Symbol:
+        key = f"{section}.{name}"
+        if not name.isidentifier() or not name.isascii() or keyword.iskeyword(name):
+            raise self.err(key, None, f"{name!r} is not a valid name (letters, digits and _, "
+                                      "not starting with a digit, not a Python keyword)")
+        if name in RESERVED:
+            raise self.err(key, None, f"{name!r} is reserved (functions, pi and the time t)")
+        if name in self.declared:
+            raise self.err(key, None, f"{name!r} is already declared in [{self.declared[name]}]")
+        self.declared[name] = section
+        self.symbols[name] = sympy.Symbol(name, real=True)
+        return self.symbols[name]
+
+    def names(self, *sections: str, time: bool = False) -> dict:
+        names = {n: self.symbols[n] for n, sec in self.declared.items() if sec in sections}
+        if time:
+            names["t"] = self.symbols["t"]
+        return names
+
+    def forbidden(self, allowed: tuple, time: bool, context: str) -> dict:
+        reasons = {
+            "germs": "germs may only appear in [parameters]; define a parameter from the germ",
+            "coordinates": f"{context} may not depend on coordinates",
+            "parameters": f"{context} may not depend on parameters",
+        }
+        out = {n: reasons[s] for n, s in self.declared.items() if s not in allowed}
+        if not time:
+            out["t"] = (f"{context} may not depend on the time t" if self.data.get("motion")
+                        else "the time t is only defined when the file has a [motion] section")
+        return out
+
+    def constant(self, key: str, value) -> float:
+        """A number, or a constant expression such as ``"30 deg"`` or ``"pi/6"``."""
+        expr = parse_value(value, {}, where=self.where(key))
+        if expr.free_symbols:
+            raise self.err(key, value, "expected a constant")
+        number = float(expr)
+        if not math.isfinite(number):
+            raise self.err(key, value, "expected a finite number")
+        return number
+
+    def distribution(self, key: str, spec: dict):
+        numbers = {}
+        for k, v in spec.items():
+            if k == "distribution":
+                numbers[k] = v
+            else:
+                numbers[k] = self.constant(f"{key}.{k}", v)
+        try:
+            return distribution_from_dict(numbers)
+        except DistributionError as exc:
+            raise self.err(key, spec, str(exc)) from None
+
+    # -- sections ------------------------------------------------------------
+    def problem(self) -> Problem:
+        unknown = [k for k in self.data if k not in SECTIONS]
+        if unknown:
+            raise self.err(unknown[0], None, f"unknown top-level key; expected one of {list(SECTIONS)}")
+        name = self.data.get("name", Path(self.source).stem)
+        if not isinstance(name, str):
+            raise self.err("name", name, "expected a string")
+        description = self.data.get("description", "")
+        if not isinstance(description, str):
+            raise self.err("description", description, "expected a string")
+
+        random_variables = self.germs()
+        parameters, param_rvs = self.parameters()
+        random_variables += param_rvs
+        coordinates = self.coordinates()
+        constraints = self.equations("constraints", "constraints")
+        outputs = self.equations("outputs", "outputs")
+        self.check_structure(coordinates, constraints)
+        return Problem(
+            name=name,
+            source=self.source,
+            symbols=dict(self.symbols),
+            parameters=tuple(parameters),
+            random_variables=tuple(random_variables),
+            coordinates=tuple(coordinates),
+            constraints=tuple(constraints),
+            outputs=tuple(outputs),
+            motion=self.motion(),
+            analysis=self.analysis(),
+            description=description,
+        )
+
+    def germs(self) -> list:
+        out = []
+        for name, spec in self.table("germs").items():
+            key = f"germs.{name}"
+            self.declare("germs", name)
+            if isinstance(spec, str):
+                make = _GERM_SHORTHANDS.get(spec.lower())
+                if make is None:
+                    raise self.err(key, spec, f"expected {sorted(_GERM_SHORTHANDS)} or a "
+                                              "distribution table")
+                dist = make()
+            elif isinstance(spec, dict):
+                dist = self.distribution(key, spec)
+            else:
+                raise self.err(key, spec, "expected 'uniform', 'normal' or a distribution table")
+            out.append(RandomVariable(name, dist, "germs"))
+        return out
+
+    def parameters(self):
+        raw = self.table("parameters")
+        for name in raw:
+            self.declare("parameters", name)
+        names = self.names("germs", "parameters")
+        forbidden = self.forbidden(("germs", "parameters"), time=False,
+                                   context="parameters")
+        definitions, kinds, dists, rvs = {}, {}, {}, []
+        for name, value in raw.items():
+            key = f"parameters.{name}"
+            if isinstance(value, dict):
+                dists[name] = self.distribution(key, value)
+                definitions[name], kinds[name] = self.symbols[name], "distribution"
+                rvs.append(RandomVariable(name, dists[name], "parameters"))
+            else:
+                expr = parse_value(value, names, where=self.where(key), forbidden=forbidden)
+                definitions[name] = expr
+                kinds[name] = "expression" if expr.free_symbols else "number"
+        resolved = self.resolve(definitions, kinds)
+        params = [Parameter(n, kinds[n], definitions[n], resolved[n], dists.get(n)) for n in raw]
+        return params, rvs
+
+    def resolve(self, definitions: dict, kinds: dict) -> dict:
+        """Substitute parameter expressions into each other in dependency order; refuse cycles."""
+        psyms = {self.symbols[n]: n for n in definitions}
+        resolved: dict[str, sympy.Expr] = {}
+        state: dict[str, str] = {}
+
+        def visit(name: str, path: list):
+            if state.get(name) == "done":
+                return
+            if state.get(name) == "visiting":
+                cycle = path[path.index(name):] + [name]
+                raise self.err(f"parameters.{cycle[0]}", None,
+                               f"circular definition: {' -> '.join(cycle)}")
+            state[name] = "visiting"
+            expr = definitions[name]
+            if kinds[name] != "distribution":
+                deps = sorted(psyms[s] for s in expr.free_symbols if s in psyms)
+                for dep in deps:
+                    visit(dep, path + [name])
+                expr = expr.subs({self.symbols[d]: resolved[d] for d in deps})
+            resolved[name] = expr
+            state[name] = "done"
+
+        for name in definitions:
+            visit(name, [])
+        return resolved
+
+    def coordinates(self) -> list:
+        raw = self.table("coordinates", required=True)
+        if not raw:
+            raise self.err("[coordinates]", None, "declare at least one coordinate")
+        for name in raw:
+            self.declare("coordinates", name)
+        has_motion = bool(self.data.get("motion"))
+        t = self.symbols["t"]
+        out = []
+        for name, spec in raw.items():
+            key = f"coordinates.{name}"
+            if not isinstance(spec, dict):
+                raise self.err(key, spec, "expected a table, e.g. { driven = true, value = 0.0 } "
+                                          "or { guess = 0.0 }")
+            driven = spec.get("driven", False)
+            if not isinstance(driven, bool):
+                raise self.err(f"{key}.driven", driven, "expected true or false")
+            allowed = _DRIVEN_KEYS if driven else _DEPENDENT_KEYS
+            extra = [k for k in spec if k not in allowed]
+            if extra:
+                kind = "a driven" if driven else "a dependent"
+                raise self.err(f"{key}.{extra[0]}", None,
+                               f"unknown key for {kind} coordinate; expected {list(allowed)}")
+            if driven:
+                if "value" not in spec:
+                    raise self.err(key, spec, "a driven coordinate needs a 'value'")
+                names = self.names("parameters", time=has_motion)
+                forb = self.forbidden(("parameters",), time=has_motion,
+                                      context="driven motions")
+                parse = lambda k: parse_value(spec[k], names, where=self.where(f"{key}.{k}"),  # noqa: E731
+                                              forbidden=forb)
+                value = parse("value")
+                velocity = parse("velocity") if "velocity" in spec else sympy.diff(value, t)
+                acceleration = (parse("acceleration") if "acceleration" in spec
+                                else sympy.diff(velocity, t))
+                out.append(Coordinate(name, True, value, velocity, acceleration))
+            else:
+                if "guess" not in spec:
+                    raise self.err(key, spec, "a dependent coordinate needs a 'guess' (the "
+                                              "initial guess that selects the assembly branch); "
+                                              "or set driven = true")
+                guess = parse_value(
+                    spec["guess"], self.names("parameters"), where=self.where(f"{key}.guess"),
+                    forbidden=self.forbidden(("parameters",), time=False, context="guesses"))
+                out.append(Coordinate(name, False, guess=guess))
+        return out
+
+    def equations(self, section: str, context: str) -> list:
+        raw = self.table(section)
+        names = self.names("coordinates", "parameters")
+        forb = self.forbidden(("coordinates", "parameters"), time=False, context=context)
+        out = []
+        for name, text in raw.items():
+            key = f"{section}.{name}"
+            if not isinstance(name, str) or not name.isidentifier() or not name.isascii():
+                raise self.err(key, None, f"{name!r} is not a valid name")
+            if section == "outputs" and name in self.declared:
+                raise self.err(key, None, f"output name {name!r} is already declared in "
+                                          f"[{self.declared[name]}]")
+            if not isinstance(text, str):
+                raise self.err(key, text, "expected an expression string")
+            out.append(Equation(name, text, parse_expression(text, names, where=self.where(key),
+                                                             forbidden=forb)))
+        return out
+
+    def check_structure(self, coordinates: list, constraints: list) -> None:
+        dependent = [c.name for c in coordinates if not c.driven]
+        if not constraints:
+            if dependent:
+                raise self.err(f"coordinates.{dependent[0]}", None,
+                               "a file without [constraints] is an open chain: every coordinate "
+                               f"must be driven, but {dependent} are not")
+            return
+        if len(constraints) != len(dependent):
+            raise self.err("[constraints]", None,
+                           f"{len(constraints)} constraint(s) {[e.name for e in constraints]} "
+                           f"but {len(dependent)} dependent coordinate(s) {dependent}; the "
+                           "numbers must be equal")
+        used = set().union(*(e.expr.free_symbols for e in constraints))
+        for name in dependent:
+            if self.symbols[name] not in used:
+                raise self.err(f"coordinates.{name}", None,
+                               "this dependent coordinate appears in no constraint")
+
+    def motion(self):
+        raw = self.data.get("motion")
+        if raw is None:
+            return None
+        if not isinstance(raw, dict):
+            raise self.err("motion", raw, "expected a table [motion]")
+        extra = [k for k in raw if k != "t"]
+        if extra:
+            raise self.err(f"motion.{extra[0]}", None, "unknown key; expected only 't'")
+        grid = raw.get("t")
+        if not isinstance(grid, dict):
+            raise self.err("motion.t", grid, "expected a table { start = ..., stop = ..., steps = ... }")
+        extra = [k for k in grid if k not in ("start", "stop", "steps")]
+        missing = [k for k in ("start", "stop", "steps") if k not in grid]
+        if extra or missing:
+            raise self.err("motion.t", grid, "expected exactly the keys start, stop, steps")
+        start = self.constant("motion.t.start", grid["start"])
+        stop = self.constant("motion.t.stop", grid["stop"])
+        steps = grid["steps"]
+        if isinstance(steps, bool) or not isinstance(steps, int) or steps < 2:
+            raise self.err("motion.t.steps", steps, "expected an integer >= 2 (number of time "
+                                                    "points, both ends included)")
+        if not stop > start:
+            raise self.err("motion.t", grid, f"stop must exceed start, got start={start}, "
+                                             f"stop={stop}")
+        return TimeGrid(start, stop, steps)
+
+    def analysis(self) -> dict:
+        raw = self.table("analysis")
+        if "method" in raw and not isinstance(raw["method"], str):
+            raise self.err("analysis.method", raw["method"], "expected a string")
+        if "order" in raw:
+            order = raw["order"]
+            if isinstance(order, bool) or not isinstance(order, int) or order < 0:
+                raise self.err("analysis.order", order, "expected a non-negative integer")
+        return dict(raw)
