@@ -37,7 +37,49 @@ def _cmd_demo(args) -> int:
     return EXIT_OK
 
 
-_COMMANDS = [_add_demo]
+def _add_check(sub) -> None:
+    p = sub.add_parser(
+        "check",
+        help="validate a problem file and solve it at the nominal parameters",
+        description="Print the parsed problem, its degrees of freedom, the derived "
+        "Jacobians and the nominal solution at position, velocity and acceleration level. "
+        "Exit status 2 if the file is invalid, 3 if the nominal configuration cannot be solved.",
+    )
+    p.add_argument("file", help="TOML problem file (format: docs/problem-files.md)")
+    p.add_argument("--json", action="store_true",
+                   help="print the nominal solution as JSON instead of text")
+    p.set_defaults(handler=_cmd_check)
+
+
+def _cmd_check(args) -> int:
+    import json
+
+    from .io import load
+    from .io.summary import describe_derivation, describe_problem, describe_solution
+
+    problem = load(args.file)
+    result = problem.solve()
+    if args.json:
+        print(json.dumps(result.to_dict(), indent=1))
+    else:
+        print(describe_problem(problem))
+        print()
+        print(describe_derivation(problem))
+        print()
+        print(describe_solution(result, 0))
+        if result.time is not None:
+            ok = int(result.ok.sum())
+            print(f"\nOver the motion: {ok} of {result.status.size} time points solved "
+                  f"(at most {int(result.iterations.max())} Newton-Raphson iterations); "
+                  "final point:")
+            print(describe_solution(result, result.time.size - 1))
+    if not result.all_ok:
+        print(f"mbuq: error: nominal solution failed: {result.failures}", file=sys.stderr)
+        return EXIT_FAILED
+    return EXIT_OK
+
+
+_COMMANDS = [_add_demo, _add_check]
 
 
 def build_parser() -> argparse.ArgumentParser:

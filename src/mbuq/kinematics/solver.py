@@ -21,10 +21,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from .linalg import SINGULAR_TOL, solve_stacked
+from .linalg import SINGULAR_TOL, hadamard_ratio, solve_stacked
 from .result import KinematicsResult, Status
 
-__all__ = ["solve", "TOL", "MAX_ITER", "ASSEMBLY_TOL"]
+__all__ = ["solve", "TOL", "MAX_ITER", "ASSEMBLY_TOL", "NEAR_SINGULAR"]
 
 #: Relative Newton–Raphson tolerance on the position update (the thesis's value).
 TOL = 1e-9
@@ -33,6 +33,10 @@ MAX_ITER = 50
 #: Residual max|Φ| (constraint units, usually m) above which a failed solve is called
 #: "no assembly" rather than "no convergence".
 ASSEMBLY_TOL = 1e-6
+#: Hadamard ratio of Φ_u below which a sample that stalls with a small residual is
+#: reported as SINGULAR: at a double root (a toggle position) Newton converges only
+#: linearly and stalls where the ratio is ~sqrt(machine epsilon) ~ 1e-8.
+NEAR_SINGULAR = 1e-6
 
 
 def solve(
@@ -123,7 +127,7 @@ def solve(
             dt = t - times[j - 1]
             prev_u, prev_ud, prev_udd = (A[:, j - 1][:, u_idx] for A in (Q, QD, QDD))
             predicted = prev_u + prev_ud * dt + 0.5 * prev_udd * dt**2
-            ok_prev = np.all(np.isfinite(predicted), axis=1)
+            ok_prev = _rows_finite(predicted)
             u0 = np.where(ok_prev[:, None], predicted, last_good)
         st, it, q, qd, qdd = _solve_instant(
             kern, S, float(t), u0, u_idx, v_idx, n, tol, int(max_iter), singular_tol,
@@ -158,8 +162,7 @@ def _solve_instant(kern, S, t, u0, u_idx, v_idx, n, tol, max_iter, singular_tol,
     batch, k = S.shape[0], len(u_idx)
     drive = kern.drive.numpy(S, t)  # (batch, 3, r)
     v, vd, vdd = drive[:, 0], drive[:, 1], drive[:, 2]
-    valid = (np.all(np.isfinite(S), axis=1) & np.all(np.isfinite(drive), axis=(1, 2))
-             & np.all(np.isfinite(u0), axis=1))
+    valid = _rows_finite(S) & _rows_finite(drive) & _rows_finite(u0)
     q = np.full((batch, n), np.nan)
     qd, qdd = q.copy(), q.copy()
     q[:, v_idx], qd[:, v_idx], qdd[:, v_idx] = v, vd, vdd
@@ -202,32 +205,60 @@ def _newton(kern, S, q, u0, valid, u_idx, tol, max_iter, singular_tol, assembly_
     for it in range(1, max_iter + 1):
         if not active.size:
             break
-        qa, Sa = q[active], S[active]
-        qa[:, u_idx] = u[active]
+        # While every sample is still iterating, views avoid copying the whole batch.
+        every = active.size == batch
+        sel = slice(None) if every else active
+        qa, Sa = (q.copy(), S) if every else (q[active], S[active])
+        qa[:, u_idx] = u[sel]
         residual = kern.phi.numpy(qa, Sa)
-        size = np.max(np.abs(residual), axis=1)
-        smallest[active] = np.minimum(smallest[active], size)
+        smallest[sel] = np.fmin(smallest[sel], _row_max_abs(residual))
         du, singular = solve_stacked(kern.phi_u.numpy(qa, Sa), -residual, singular_tol)
-        ua = u[active] + du
-        iterations[active] = it
-        finite = np.all(np.isfinite(ua), axis=1)
+        ua = u[sel] + du
+        iterations[sel] = it
         with np.errstate(invalid="ignore"):
-            step = np.max(np.abs(du), axis=1)
-            converged = finite & (step <= tol * np.maximum(1.0, np.max(np.abs(ua), axis=1)))
-        u[active[finite]] = ua[finite]
+            size = _row_max_abs(ua)
+            finite = np.isfinite(size)
+            converged = finite & (_row_max_abs(du) <= tol * np.maximum(1.0, size))
+        if every and np.all(finite):
+            u[:] = ua
+        else:
+            u[active[finite]] = ua[finite]
         # A singular Jacobian with a large residual means Newton is wandering where no
         # solution is near (typically: no assembly); with a small one, a true singularity.
-        sing = singular & (smallest[active] <= assembly_tol)
+        sing = singular & (smallest[sel] <= assembly_tol)
         lost = (~finite & ~sing) | (singular & ~sing)
         status[active[sing]] = Status.SINGULAR
         status[active[lost]] = Status.NO_ASSEMBLY
         status[active[converged]] = Status.OK
         active = active[~(converged | sing | lost)]
     if active.size:
-        status[active] = np.where(smallest[active] > assembly_tol, Status.NO_ASSEMBLY,
-                                  Status.NO_CONVERGENCE)
+        qa = q[active]
+        qa[:, u_idx] = u[active]
+        with np.errstate(invalid="ignore"):
+            stalled_singular = hadamard_ratio(kern.phi_u.numpy(qa, S[active])) < NEAR_SINGULAR
+        status[active] = np.where(
+            smallest[active] > assembly_tol, Status.NO_ASSEMBLY,
+            np.where(stalled_singular, Status.SINGULAR, Status.NO_CONVERGENCE))
     u[status != Status.OK] = np.nan
     return u, status, iterations
+
+
+def _row_max_abs(a: np.ndarray) -> np.ndarray:
+    """max_j |a[:, j]|, NaN-propagating; a column loop, much faster than a reduction
+    along a short trailing axis."""
+    out = np.abs(a[:, 0])
+    for j in range(1, a.shape[1]):
+        np.maximum(out, np.abs(a[:, j]), out=out)
+    return out
+
+
+def _rows_finite(a: np.ndarray) -> np.ndarray:
+    """Whether every entry of each row is finite (True for rows of length 0)."""
+    if a.ndim > 2:
+        a = a.reshape(a.shape[0], -1)
+    if a.shape[1] == 0:
+        return np.ones(a.shape[0], dtype=bool)
+    return np.isfinite(_row_max_abs(a))
 
 
 def _outputs(kern, q, qd, qdd, S):

@@ -1,0 +1,121 @@
+"""Plain-text descriptions of a problem and of a kinematic solution (``mbuq check``)."""
+
+from __future__ import annotations
+
+import numpy as np
+import sympy
+
+from ..kinematics.result import Status
+
+__all__ = ["describe_problem", "describe_derivation", "describe_solution"]
+
+
+def _num(x) -> str:
+    return "nan" if not np.isfinite(x) else f"{x:.10g}"
+
+
+def _expr(e) -> str:
+    # full_prec=False: Floats print as "0.2", not sympy's 15-digit "0.200000000000000".
+    return sympy.sstr(e, full_prec=False)
+
+
+def _value(e) -> str:
+    return _num(float(e)) if not e.free_symbols else _expr(e)
+
+
+def describe_problem(problem) -> str:
+    """The parsed problem: parameters, random variables, coordinates, equations, DOF."""
+    lines = [f"Problem: {problem.name}", f"File: {problem.source}", ""]
+    nominal = problem.nominal_parameters
+    lines.append(f"Parameters ({len(problem.parameters)}), SI units:")
+    for p, value in zip(problem.parameters, nominal):
+        if p.kind == "number":
+            lines.append(f"  {p.name} = {_num(value)}")
+        elif p.kind == "distribution":
+            d = p.distribution
+            lines.append(f"  {p.name} ~ {d!r}   (random variable; mean {_num(d.mean)}, "
+                         f"std {_num(d.std)})")
+        else:
+            lines.append(f"  {p.name} = {_expr(p.definition)}   (nominal {_num(value)})")
+    lines.append("")
+    lines.append(f"Random variables ({len(problem.random_variables)}), in sampling order:")
+    for rv in problem.random_variables:
+        lines.append(f"  {rv.name} ~ {rv.distribution!r}   [{rv.section}], "
+                     f"polynomials: {rv.distribution.family}")
+    if not problem.random_variables:
+        lines.append("  (none: the problem is deterministic)")
+    lines.append("")
+    lines.append(f"Coordinates ({len(problem.coordinates)}):")
+    for c in problem.coordinates:
+        if c.driven:
+            lines.append(f"  {c.name}: driven, value = {_value(c.value)}, velocity = "
+                         f"{_value(c.velocity)}, acceleration = {_value(c.acceleration)}")
+        else:
+            lines.append(f"  {c.name}: dependent, guess = {_value(c.guess)}")
+    if problem.constraints:
+        lines.append("")
+        lines.append(f"Constraints ({len(problem.constraints)}), each = 0:")
+        lines.extend(f"  {e.name}: {e.text}" for e in problem.constraints)
+    if problem.outputs:
+        lines.append("")
+        lines.append(f"Outputs ({len(problem.outputs)}):")
+        lines.extend(f"  {e.name} = {e.text}" for e in problem.outputs)
+    lines.append("")
+    chain = "open chain" if problem.is_open_chain else "closed chain"
+    lines.append(f"Degrees of freedom: {len(problem.coordinates)} coordinates - "
+                 f"{len(problem.constraints)} constraints = {problem.dof} ({chain}; driven: "
+                 f"{', '.join(problem.driven_names) or 'none'}; dependent: "
+                 f"{', '.join(problem.dependent_names) or 'none'})")
+    if problem.motion is not None:
+        m = problem.motion
+        lines.append(f"Motion: t from {_num(m.start)} s to {_num(m.stop)} s, {m.steps} points")
+    if problem.analysis:
+        lines.append("Analysis defaults: " + ", ".join(f"{k} = {v!r}"
+                                                       for k, v in problem.analysis.items()))
+    return "\n".join(lines)
+
+
+def _matrix(title: str, matrix, rows, cols) -> list:
+    lines = [f"  {title}:"]
+    for i, r in enumerate(rows):
+        for j, c in enumerate(cols):
+            entry = matrix[i, j]
+            if entry != 0:
+                lines.append(f"    [{r}, {c}] = {_expr(entry)}")
+    if len(lines) == 1:
+        lines.append("    (all zero)")
+    return lines
+
+
+def describe_derivation(problem) -> str:
+    """The derived Jacobians and acceleration terms."""
+    sm = problem.symbolic
+    lines = ["Derived equations (q' = dq/dt):"]
+    cons, outs = problem.constraint_names, problem.output_names
+    if cons:
+        lines += _matrix("Phi_u = dPhi/du", sm.phi_u, cons, problem.dependent_names)
+        lines += _matrix("Phi_v = dPhi/dv", sm.phi_v, cons, problem.driven_names)
+        lines.append("  (Phi_q q')_q q':")
+        lines += [f"    [{r}] = {_expr(sm.gamma[i])}" for i, r in enumerate(cons)]
+    if outs:
+        lines += _matrix("Psi_q = dPsi/dq", sm.psi_q, outs, problem.coordinate_names)
+        lines.append("  (Psi_q q')_q q':")
+        lines += [f"    [{r}] = {_expr(sm.psi_gamma[i])}" for i, r in enumerate(outs)]
+    if not (cons or outs):
+        lines.append("  (no constraints and no outputs)")
+    return "\n".join(lines)
+
+
+def describe_solution(result, index=0) -> str:
+    """A table of position, velocity and acceleration at one time point of a single solve."""
+    at = (index,) if result.time is not None else ()
+    when = f" at t = {_num(result.time[index])} s" if result.time is not None else ""
+    lines = [f"Nominal solution{when} (SI units: rad or m, per s, per s^2):",
+             f"  {'name':<12} {'position':>16} {'velocity':>16} {'acceleration':>16}"]
+    for name in result.coordinate_names + result.output_names:
+        p, v, a = (np.asarray(x)[at] for x in result[name])
+        lines.append(f"  {name:<12} {_num(p):>16} {_num(v):>16} {_num(a):>16}")
+    status = np.asarray(result.status)[at]
+    lines.append(f"  status: {Status(int(status)).reason}; Newton-Raphson iterations: "
+                 f"{int(np.asarray(result.iterations)[at])}")
+    return "\n".join(lines)
