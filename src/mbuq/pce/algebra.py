@@ -285,8 +285,11 @@ def _squeeze(a, axis=None):
 
 def _broadcast_to(a, shape, **unused):
     shape = (shape,) if isinstance(shape, (int, np.integer)) else tuple(shape)
+    # Align the trailing shape with numpy's rules before broadcasting: the term
+    # axis must not take part (coefficients (n, 3) -> (n, 1, 3) for shape (4, 3)).
+    coefficients = _lift(a.coefficients, len(shape))
     return PolynomialChaos(
-        np.broadcast_to(a.coefficients, (a.basis.n_terms,) + shape).copy(), a.basis
+        np.broadcast_to(coefficients, (a.basis.n_terms,) + shape).copy(), a.basis
     )
 
 
