@@ -1,0 +1,435 @@
+"""Intrusive polynomial chaos arithmetic (mbuq.pce.algebra, PolynomialChaos in numpy code).
+
+References:
+- linear operations: the same operation on the *values* of the expansions at
+  random germ points (an expansion is a function of ζ; (x + y)(ζ) must be
+  x(ζ) + y(ζ)), with hypothesis generating coefficients and constants;
+- products: the exact pointwise product (inputs of degree ≤ P/2, whose
+  product lies in the basis), and the exact projection of the product of two
+  expansions by a Gauss rule of enough nodes;
+- the triple-product tensor: brute-force dense quadrature with
+  scipy.special.roots_* rules;
+- smooth functions: the exact function of the inputs, in L2 by a 30-node
+  scipy.special.roots_* tensor rule, as the order grows (rate of convergence).
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from hypothesis.extra.numpy import arrays
+
+import mbuq
+from mbuq.errors import BasisMismatchError, RandomCollapseError
+from mbuq.pce import Basis, PolynomialChaos, galerkin_matrix, galerkin_product, project, triple_product
+from scipy import special
+
+BASIS = Basis([mbuq.Uniform(1.0, 2.0), mbuq.Normal(0.5, 0.2), mbuq.Beta(2.0, 3.0)], 4)
+POINTS = BASIS.sample_germ(17, rng=99)
+N = BASIS.n_terms
+
+finite = st.floats(-10, 10, allow_nan=False, allow_infinity=False)
+nonzero = st.floats(0.1, 10, allow_nan=False) | st.floats(-10, -0.1, allow_nan=False)
+shapes = st.sampled_from([(), (3,), (2, 3), (2, 1, 3)])
+
+
+def coefficient_arrays(shape):
+    return arrays(float, (N,) + shape, elements=finite)
+
+
+def pc_of(shape):
+    return coefficient_arrays(shape).map(lambda c: PolynomialChaos(c, BASIS))
+
+
+def close(a, b, scale=1.0):
+    np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-12 * scale)
+
+
+HYPOTHESIS = settings(max_examples=40, deadline=None)
+
+
+# -- linear operations: exact ---------------------------------------------------------------
+@HYPOTHESIS
+@given(data=st.data(), shape=shapes)
+def test_addition_subtraction_negation(data, shape):
+    x, y = data.draw(pc_of(shape)), data.draw(pc_of(shape))
+    scale = np.abs(x(POINTS)).max(initial=1) + np.abs(y(POINTS)).max(initial=1)
+    close((x + y)(POINTS), x(POINTS) + y(POINTS), scale)
+    close((x - y)(POINTS), x(POINTS) - y(POINTS), scale)
+    close((-x)(POINTS), -x(POINTS), scale)
+    close((+x)(POINTS), x(POINTS), scale)
+    close(np.add(x, y)(POINTS), x(POINTS) + y(POINTS), scale)
+    close(np.subtract(y, x)(POINTS), y(POINTS) - x(POINTS), scale)
+
+
+@HYPOTHESIS
+@given(data=st.data(), shape=shapes, c=finite, d=nonzero)
+def test_deterministic_constants(data, shape, c, d):
+    x = data.draw(pc_of(shape))
+    values = x(POINTS)
+    scale = (1 + abs(c)) * (np.abs(values).max(initial=1) + 1)
+    close((c * x)(POINTS), c * values, scale)
+    close((x * c)(POINTS), c * values, scale)
+    close((x + c)(POINTS), values + c, scale)
+    close((c - x)(POINTS), c - values, scale)
+    close((x / d)(POINTS), values / d, scale / abs(d))
+    # Constant arrays broadcast like numpy.
+    array = data.draw(arrays(float, shape[-1:] if shape else (), elements=finite))
+    close((x + array)(POINTS), values + array, scale * 10)
+    close((array * x)(POINTS), values * array, scale * 10)
+    close((x - np.asarray(array))(POINTS), values - array, scale * 10)
+    # The mean moves with the constant; the variance does not.
+    close((x + c).mean, x.mean + c, scale)
+    close((x + c).var, x.var, np.max(x.var, initial=1))
+    close((c * x).var, c**2 * x.var, c**2 * np.max(x.var, initial=1))
+
+
+@HYPOTHESIS
+@given(data=st.data())
+def test_stacking_indexing_reshaping(data):
+    x, y = data.draw(pc_of((2, 3))), data.draw(pc_of((2, 3)))
+    vx, vy = x(POINTS), y(POINTS)  # (n_points, 2, 3)
+    np.testing.assert_array_equal(np.stack([x, y])(POINTS), np.stack([vx, vy], axis=1))
+    close(np.stack([x, y], axis=-1)(POINTS), np.stack([vx, vy], axis=-1), np.abs(vx).max())
+    close(np.concatenate([x, y], axis=1)(POINTS), np.concatenate([vx, vy], axis=2), np.abs(vx).max() + np.abs(vy).max())
+    np.testing.assert_array_equal(x[1](POINTS), vx[:, 1])
+    np.testing.assert_array_equal(x[:, 2](POINTS), vx[:, :, 2])
+    np.testing.assert_array_equal(x[1, ::-1](POINTS), vx[:, 1, ::-1])
+    np.testing.assert_array_equal(x.reshape(3, 2)(POINTS), vx.reshape(-1, 3, 2))
+    np.testing.assert_array_equal(np.reshape(x, 6)(POINTS), vx.reshape(-1, 6))
+    np.testing.assert_array_equal(x.T(POINTS), np.swapaxes(vx, 1, 2))
+    np.testing.assert_array_equal(np.transpose(x)(POINTS), np.swapaxes(vx, 1, 2))
+    np.testing.assert_array_equal(np.moveaxis(x, 0, -1)(POINTS), np.moveaxis(vx, 1, -1))
+    np.testing.assert_array_equal(np.swapaxes(x, 0, 1)(POINTS), np.swapaxes(vx, 1, 2))
+    np.testing.assert_array_equal(np.expand_dims(x, 1)(POINTS), vx[:, :, None, :])
+    np.testing.assert_array_equal(np.squeeze(np.expand_dims(x, 0))(POINTS), vx)
+    np.testing.assert_array_equal(np.broadcast_to(x[0], (4, 3))(POINTS), np.broadcast_to(vx[:, None, 0], (17, 4, 3)))
+    scale = np.abs(vx).max(initial=1) * 6
+    close(np.sum(x)(POINTS), vx.sum(axis=(1, 2)), scale)
+    close(np.sum(x, axis=0)(POINTS), vx.sum(axis=1), scale)
+    close(x.sum(axis=-1)(POINTS), vx.sum(axis=2), scale)
+    close(np.mean(x, axis=1)(POINTS), vx.mean(axis=2), scale)
+    condition = np.array([True, False, True])
+    np.testing.assert_array_equal(np.where(condition, x, y)(POINTS), np.where(condition, vx, vy))
+    assert len(x) == 2 and x.shape == (2, 3) and x.ndim == 2 and x.size == 6
+    np.testing.assert_array_equal(np.stack(list(x))(POINTS), vx)
+
+
+def test_setitem_copy_and_like():
+    x = PolynomialChaos(np.arange(N * 3, dtype=float).reshape(N, 3), BASIS)
+    y = x.copy()
+    y[1] = 5.0  # a deterministic value: constant term only
+    np.testing.assert_array_equal(y.coefficients[:, 1], [5.0] + [0.0] * (N - 1))
+    np.testing.assert_array_equal(x.coefficients[0, 1], 1.0)  # the copy is independent
+    y[2] = x[0]
+    np.testing.assert_array_equal(y.coefficients[:, 2], x.coefficients[:, 0])
+    np.testing.assert_array_equal(np.zeros_like(x).coefficients, 0.0)
+    np.testing.assert_array_equal(np.ones_like(x)(POINTS), 1.0)
+    other = Basis([mbuq.Uniform(1.0, 2.0)], 2)
+    with pytest.raises(BasisMismatchError):
+        y[0] = PolynomialChaos(np.ones(3), other)
+
+
+# -- products: exact projection of the product ------------------------------------------------
+def low_degree(shape, max_degree):
+    mask = (BASIS.degrees <= max_degree).reshape((N,) + (1,) * len(shape))
+    return coefficient_arrays(shape).map(lambda c: PolynomialChaos(c * mask, BASIS))
+
+
+@HYPOTHESIS
+@given(data=st.data(), shape=shapes)
+def test_product_of_low_degree_expansions_is_exact(data, shape):
+    # Degree ≤ P/2 each: the product has degree ≤ P and lies in the basis.
+    x = data.draw(low_degree(shape, BASIS.order // 2))
+    y = data.draw(low_degree(shape, BASIS.order // 2))
+    scale = (np.abs(x(POINTS)).max(initial=1) + 1) * (np.abs(y(POINTS)).max(initial=1) + 1)
+    close((x * y)(POINTS), x(POINTS) * y(POINTS), scale)
+    close(np.multiply(y, x)(POINTS), x(POINTS) * y(POINTS), scale)
+    close((x**2)(POINTS), x(POINTS) ** 2, scale * scale)
+    close(np.square(x)(POINTS), x(POINTS) ** 2, scale * scale)
+
+
+def product_rule():
+    # 2P + 1 nodes per variable integrate x·y·Λ_k (degree 3P) exactly.
+    return mbuq.pce.tensor_grid(BASIS.distributions, 2 * BASIS.order + 1)
+
+
+@HYPOTHESIS
+@given(data=st.data())
+def test_product_is_the_projection_of_the_product(data):
+    x, y = data.draw(pc_of((2,))), data.draw(pc_of((2,)))
+    exact = project(lambda z: x(z) * y(z), BASIS, quadrature=product_rule(), space="germ")
+    scale = np.sqrt(BASIS.norms)[:, None] * (np.abs(x.coefficients).max() + 1) * (np.abs(y.coefficients).max() + 1)
+    np.testing.assert_array_less(np.abs((x * y).coefficients - exact.coefficients) * np.sqrt(BASIS.norms)[:, None], 1e-11 * scale.max())
+    # x**2 and x*x agree; x**3 is the exact projection of the cube (4P+1 ≥ 4P).
+    np.testing.assert_allclose((x**2).coefficients, (x * x).coefficients, rtol=1e-10, atol=1e-10 * scale.max() ** 2)
+    cube = project(lambda z: x(z) ** 3, BASIS, quadrature=mbuq.pce.tensor_grid(BASIS.distributions, 2 * BASIS.order + 2), space="germ")
+    size = np.abs(cube.coefficients).max() + 1
+    np.testing.assert_allclose((x**3).coefficients, cube.coefficients, rtol=1e-10, atol=1e-10 * size)
+
+
+def test_mean_and_variance_of_a_product_of_independent_variables():
+    # x1 x2 with independent inputs: E = μ1 μ2, Var = σ1²σ2² + μ1²σ2² + μ2²σ1².
+    x1 = PolynomialChaos.variable(BASIS, 0)
+    x2 = PolynomialChaos.variable(BASIS, 1)
+    (m1, v1), (m2, v2) = [(d.mean, d.var) for d in BASIS.distributions[:2]]
+    np.testing.assert_allclose((x1 * x2).mean, m1 * m2, rtol=1e-14)
+    np.testing.assert_allclose((x1 * x2).var, v1 * v2 + m1**2 * v2 + m2**2 * v1, rtol=1e-13)
+
+
+@HYPOTHESIS
+@given(data=st.data())
+def test_matmul_exact(data):
+    a = data.draw(low_degree((2, 3), BASIS.order // 2))
+    v = data.draw(low_degree((3,), BASIS.order // 2))
+    m = data.draw(arrays(float, (4, 2), elements=finite))
+    va, vv = a(POINTS), v(POINTS)
+    scale = (np.abs(va).max(initial=1) + 1) * (np.abs(vv).max(initial=1) + 1) * 3
+    close((a @ v)(POINTS), np.einsum("nij,nj->ni", va, vv), scale)
+    close(np.matmul(a, v)(POINTS), np.einsum("nij,nj->ni", va, vv), scale)
+    close(np.dot(a, v)(POINTS), np.einsum("nij,nj->ni", va, vv), scale)
+    close((v @ v)(POINTS), np.einsum("nj,nj->n", vv, vv), scale * scale)
+    # Deterministic matrices: linear, exact for any degree.
+    b = data.draw(pc_of((2, 3)))
+    vb = b(POINTS)
+    big = (np.abs(m).max(initial=1) + 1) * (np.abs(vb).max(initial=1) + 1) * 3
+    close((m @ b)(POINTS), np.einsum("ki,nij->nkj", m, vb), big)
+    close((b @ np.ones(3))(POINTS), vb.sum(axis=2), big)
+    assert (a @ v).shape == (2,) and (m @ b).shape == (4, 3)
+
+
+# -- the triple-product tensor ----------------------------------------------------------------------
+def scipy_rule(dists, n):
+    """Tensor Gauss rule from scipy.special.roots_* (weights normalised)."""
+    rules = []
+    for d in dists:
+        if isinstance(d, mbuq.Uniform):
+            x, w = special.roots_legendre(n)
+        elif isinstance(d, mbuq.Normal):
+            x, w = special.roots_hermitenorm(n)
+        elif isinstance(d, mbuq.Exponential):
+            x, w = special.roots_laguerre(n)
+        elif isinstance(d, mbuq.Gamma):
+            x, w = special.roots_genlaguerre(n, d.shape - 1)
+        else:
+            x, w = special.roots_jacobi(n, d.beta - 1, d.alpha - 1)
+        rules.append((x, w / w.sum()))
+    nodes = np.array(list(itertools.product(*[r[0] for r in rules])))
+    weights = np.prod(np.array(list(itertools.product(*[r[1] for r in rules]))), axis=1)
+    return nodes, weights
+
+
+@pytest.mark.parametrize("normalized", [False, True])
+@pytest.mark.parametrize(
+    "dists, order",
+    [
+        ([mbuq.Uniform(0, 1), mbuq.Normal(0, 1)], 4),
+        ([mbuq.Beta(2.0, 5.0), mbuq.Exponential(1.0), mbuq.Gamma(2.5, 1.0)], 3),
+        ([mbuq.Beta(0.5, 0.5)], 6),
+    ],
+)
+def test_triple_product_against_dense_quadrature(dists, order, normalized):
+    basis = Basis(dists, order, normalized=normalized)
+    nodes, weights = scipy_rule(dists, (3 * order) // 2 + 2)  # exact to degree ≥ 3P
+    values = basis.evaluate(nodes)  # (n_nodes, n_terms)
+    brute = np.einsum("ni,nj,nk,n->ijk", values, values, values, weights)
+    tensor = triple_product(basis)
+    root = np.sqrt(basis.norms)
+    size = root[:, None, None] * root[None, :, None] * root[None, None, :]
+    np.testing.assert_allclose(tensor.dense() / size, brute / size, atol=1e-12)
+    # Symmetric in its three indices; ⟨Λ_0 Λ_j Λ_k⟩ = δ_jk c_k².
+    dense = tensor.dense()
+    for axes in itertools.permutations(range(3)):
+        np.testing.assert_allclose(dense / size, (dense / size).transpose(axes), atol=1e-13)
+    np.testing.assert_allclose(dense[0], np.diag(basis.norms), rtol=1e-12, atol=1e-14)
+    # Sparse: only the entries that are not zero by the degree rule are stored.
+    assert tensor.nnz < basis.n_terms**3 and tensor.nnz == np.count_nonzero(np.abs(brute / size) > 1e-10)
+    assert triple_product(basis) is tensor  # cached on the basis
+
+
+def test_galerkin_matrix_matches_product():
+    rng = np.random.default_rng(4)
+    a, b = rng.normal(size=(N, 2)), rng.normal(size=(N,))
+    matrices = galerkin_matrix(BASIS, a)
+    assert matrices.shape == (2, N, N)
+    for m in range(2):
+        np.testing.assert_allclose(matrices[m] @ b, galerkin_product(BASIS, a[:, m], b), rtol=1e-12, atol=1e-12)
+
+
+# -- smooth functions: convergence with order ----------------------------------------------------------
+SMOOTH_DISTS = [mbuq.Uniform(0.3, 0.7), mbuq.Normal(1.0, 0.1), mbuq.Beta(2.0, 3.0, 2.0, 3.0)]
+
+
+def _matrix_vector(x1, x2, x3):
+    a = np.stack([np.stack([x1, x2]), np.stack([x3, x1])])
+    return (a @ np.stack([np.sin(x1), np.exp(x3)]))[0]
+
+
+# name: (intrusive expression, exact function of physical points, analytic in the
+# whole complex plane)
+SMOOTH = {
+    "sin": (lambda x1, x2, x3: np.sin(x1 + x2), lambda x: np.sin(x[:, 0] + x[:, 1]), True),
+    "cos": (lambda x1, x2, x3: np.cos(x1 * x2), lambda x: np.cos(x[:, 0] * x[:, 1]), True),
+    "exp": (lambda x1, x2, x3: np.exp(x1 * x2), lambda x: np.exp(x[:, 0] * x[:, 1]), True),
+    "product": (lambda x1, x2, x3: np.sin(x1) * np.cos(x3), lambda x: np.sin(x[:, 0]) * np.cos(x[:, 2]), True),
+    "matmul": (_matrix_vector, lambda x: x[:, 0] * np.sin(x[:, 0]) + x[:, 1] * np.exp(x[:, 2]), True),
+    "tan": (lambda x1, x2, x3: np.tan(x1), lambda x: np.tan(x[:, 0]), False),
+    "sqrt": (lambda x1, x2, x3: np.sqrt(x3), lambda x: np.sqrt(x[:, 2]), False),
+    "log": (lambda x1, x2, x3: np.log(x3), lambda x: np.log(x[:, 2]), False),
+    "arctan2": (lambda x1, x2, x3: np.arctan2(x1, x3), lambda x: np.arctan2(x[:, 0], x[:, 2]), False),
+    "power": (lambda x1, x2, x3: x3**x1, lambda x: x[:, 2] ** x[:, 0], False),
+    "power_constant": (lambda x1, x2, x3: x1**2.5, lambda x: x[:, 0] ** 2.5, False),
+    "divide": (lambda x1, x2, x3: x2 / x3, lambda x: x[:, 1] / x[:, 2], False),
+}
+ORDERS = np.arange(1, 9)
+
+
+@pytest.fixture(scope="module")
+def smooth_errors():
+    """Relative L2 errors (to the std of the exact function) per operation and order."""
+    nodes, weights = scipy_rule(SMOOTH_DISTS, 30)
+    physical = np.column_stack([d.to_physical(nodes[:, j]) for j, d in enumerate(SMOOTH_DISTS)])
+    errors = {name: ([], []) for name in SMOOTH}
+    for order in ORDERS:
+        basis = Basis(SMOOTH_DISTS, int(order))
+        inputs = [PolynomialChaos.variable(basis, j) for j in range(3)]
+        design = basis.evaluate(nodes)
+        for name, (expression, exact, _) in SMOOTH.items():
+            truth = exact(physical)
+            std = math.sqrt(weights @ (truth - weights @ truth) ** 2)
+            intrusive = expression(*inputs)
+            projection = project(exact, basis, nodes=int(order) + 8)
+            errors[name][0].append(math.sqrt(weights @ (design @ intrusive.coefficients - truth) ** 2) / std)
+            errors[name][1].append(math.sqrt(weights @ (design @ projection.coefficients - truth) ** 2) / std)
+    return {name: (np.array(a), np.array(b)) for name, (a, b) in errors.items()}
+
+
+@pytest.mark.parametrize("name", list(SMOOTH))
+def test_smooth_functions_converge_geometrically(smooth_errors, name):
+    intrusive, projection = smooth_errors[name]
+    slope = np.polyfit(ORDERS, np.log10(intrusive), 1)[0]
+    # About a decade per order for these inputs (nearest singularity of the
+    # non-entire functions several half-widths away from the support).
+    assert slope < -0.9, (slope, intrusive)
+    limit = 1e-8 if SMOOTH[name][2] else 1e-7
+    assert intrusive[-1] < limit, intrusive
+    # The projection is the best L2 approximation on the basis; the intrusive
+    # result approaches it (its excess error vanishes with the truncation error).
+    assert np.all(intrusive >= projection * (1 - 1e-6))
+    assert intrusive[-1] < 10 * projection[-1] + 1e-12
+
+
+def test_smooth_function_statistics_at_order_8():
+    # exp(x2), x2 ~ N(1, 0.1²): mean e^{μ + σ²/2}, variance (e^{σ²} - 1) e^{2μ + σ²}.
+    basis = Basis(SMOOTH_DISTS, 8)
+    x2 = PolynomialChaos.variable(basis, 1)
+    y = np.exp(x2)
+    mu, sigma = 1.0, 0.1
+    np.testing.assert_allclose(y.mean, math.exp(mu + sigma**2 / 2), rtol=1e-12)
+    np.testing.assert_allclose(y.var, (math.exp(sigma**2) - 1) * math.exp(2 * mu + sigma**2), rtol=1e-9)
+    # sin(x1), x1 ~ U(0.3, 0.7): mean (cos 0.3 - cos 0.7) / 0.4.
+    x1 = PolynomialChaos.variable(basis, 0)
+    np.testing.assert_allclose(np.sin(x1).mean, (math.cos(0.3) - math.cos(0.7)) / 0.4, rtol=1e-13)
+
+
+def test_smooth_function_outside_its_domain_raises():
+    basis = Basis([mbuq.Uniform(-1.0, 1.0)], 3)
+    x = PolynomialChaos.variable(basis, 0)
+    with pytest.raises(FloatingPointError, match="log"):
+        np.log(x)
+    with pytest.raises(FloatingPointError, match="sqrt"):
+        np.sqrt(x - 2)
+
+
+# -- refusals -------------------------------------------------------------------------------------
+X = PolynomialChaos.variable(BASIS, 0)
+
+
+@pytest.mark.parametrize("collapse", [float, int, bool, complex])
+def test_no_silent_collapse(collapse):
+    with pytest.raises(RandomCollapseError) as info:
+        collapse(X)
+    assert isinstance(info.value, TypeError)
+    assert ".mean" in str(info.value)
+    if collapse is not bool:
+        assert "use .mean" in str(info.value)
+
+
+def test_if_on_a_random_value_raises():
+    with pytest.raises(RandomCollapseError):
+        if X:  # noqa: SIM108
+            pass
+    with pytest.raises(RandomCollapseError):
+        if X > 0:
+            pass
+    with pytest.raises(TypeError):
+        range(10)[X]  # __index__
+
+
+@pytest.mark.parametrize(
+    "operation",
+    [
+        lambda x: x > 0,
+        lambda x: x <= x,
+        lambda x: x == 1.5,
+        lambda x: x != x,
+        lambda x: np.maximum(x, 0.0),
+        lambda x: np.minimum(x, x),
+        lambda x: np.floor(x),
+        lambda x: np.ceil(x),
+        lambda x: np.sign(x),
+        lambda x: abs(x),
+        lambda x: np.abs(x),
+        lambda x: x % 2,
+        lambda x: x // 2,
+        lambda x: np.isnan(x),
+        lambda x: np.where(x, 1.0, 0.0),
+        lambda x: np.ones(3)[x],
+        lambda x: x[x],
+    ],
+)
+def test_order_based_operations_raise(operation):
+    with pytest.raises(RandomCollapseError):
+        operation(X)
+
+
+def test_no_plain_array():
+    with pytest.raises(RandomCollapseError):
+        np.asarray(X)
+    with pytest.raises(TypeError):
+        np.array([X, X])
+    with pytest.raises(TypeError):
+        math.sin(X)  # math.* needs a float: refused, never silently the mean
+
+
+def test_unsupported_operations_return_not_implemented():
+    with pytest.raises(TypeError):
+        np.sort(np.stack([X, X]))
+    with pytest.raises(TypeError):
+        np.add(X, X, out=np.zeros(1))
+    with pytest.raises(TypeError):
+        hash(X)
+
+
+def test_mixing_bases_raises_naming_both():
+    other = Basis([mbuq.Uniform(1.0, 2.0), mbuq.Normal(0.5, 0.2), mbuq.Beta(2.0, 3.0)], 3)
+    y = PolynomialChaos.variable(other, 0)
+    for combine in (
+        lambda a, b: a + b,
+        lambda a, b: a * b,
+        lambda a, b: np.arctan2(a, b),
+        lambda a, b: np.stack([a, b]),
+        lambda a, b: a / b,
+    ):
+        with pytest.raises(BasisMismatchError) as info:
+            combine(X, y)
+        assert isinstance(info.value, ValueError)
+        assert repr(BASIS) in str(info.value) and repr(other) in str(info.value)
+    # Equal bases built separately mix fine.
+    twin = Basis([mbuq.Uniform(1.0, 2.0), mbuq.Normal(0.5, 0.2), mbuq.Beta(2.0, 3.0)], 4)
+    np.testing.assert_allclose((X + PolynomialChaos.variable(twin, 0)).mean, 3.0, rtol=1e-15)
