@@ -223,9 +223,10 @@ def _newton(kern, S, q, u0, valid, u_idx, tol, max_iter, singular_tol, assembly_
             u[:] = ua
         else:
             u[active[finite]] = ua[finite]
-        # A singular Jacobian with a large residual means Newton is wandering where no
-        # solution is near (typically: no assembly); with a small one, a true singularity.
-        sing = singular & (smallest[sel] <= assembly_tol)
+        # A singular Jacobian at the guess, or with a small residual, is a true singular
+        # configuration; met later with a large residual it means Newton is wandering
+        # where no solution is near (typically: no assembly).
+        sing = singular & ((smallest[sel] <= assembly_tol) | (it == 1))
         lost = (~finite & ~sing) | (singular & ~sing)
         status[active[sing]] = Status.SINGULAR
         status[active[lost]] = Status.NO_ASSEMBLY

@@ -1,0 +1,70 @@
+"""`mbuq check FILE`."""
+
+import json
+from pathlib import Path
+
+import pytest
+
+from mbuq.cli import main
+
+EXAMPLES_DIR = Path(__file__).resolve().parents[1] / "examples"
+
+EXAMPLES = sorted((Path(__file__).parent.parent / "examples").glob("*.toml"))
+
+
+def test_check_prints_problem_dof_jacobian_and_solution(capsys):
+    assert main(["check", str(EXAMPLES_DIR / "fourbar_1d.toml")]) == 0
+    out = capsys.readouterr().out
+    assert "Problem: Four-bar linkage" in out
+    assert "L1 ~ Uniform(low=1.8, high=2.2)" in out
+    assert "Degrees of freedom: 3 coordinates - 2 constraints = 1" in out
+    assert "[loop_x, theta2] = -L2*sin(theta2)" in out
+    assert "(Phi_q q')_q q'" in out
+    # nominal theta2 from the closed form (tests/test_kinematics_fourbar.py): 0.3207220116 rad
+    line = next(li for li in out.splitlines() if li.strip().startswith("theta2 "))
+    assert line.split()[1] == "0.3207220116"
+    assert "status: ok" in out
+
+
+@pytest.mark.parametrize("path", EXAMPLES, ids=lambda p: p.stem)
+def test_check_every_example(path, capsys):
+    assert main(["check", str(path)]) == 0
+    assert "Nominal solution" in capsys.readouterr().out
+
+
+def test_check_json(capsys):
+    assert main(["check", "--json", str(EXAMPLES_DIR / "slider_crank.toml")]) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert data["coordinates"] == ["theta", "phi", "x"] and len(data["time"]) == 101
+    assert set(data["status"]) == {0}
+
+
+@pytest.mark.parametrize(
+    "content, message",
+    [
+        ("[coordinates]\nx = { guess = \"__import__('os').system('x')\" }\n", "is not allowed"),
+        ("[coordinates]\nx = { driven = true, value = \"60 furlongs\" }\n", "unknown unit"),
+        ("not toml at all = = =\n", "not valid TOML"),
+    ],
+)
+def test_invalid_file_exits_2_with_the_message(tmp_path, capsys, content, message):
+    path = tmp_path / "bad.toml"
+    path.write_text(content)
+    assert main(["check", str(path)]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("mbuq: error: ") and message in err and str(path) in err
+    assert "Traceback" not in err
+
+
+def test_missing_file_exits_2(tmp_path, capsys):
+    assert main(["check", str(tmp_path / "none.toml")]) == 2
+    assert "cannot read the problem file" in capsys.readouterr().err
+
+
+def test_unassemblable_nominal_exits_3(tmp_path, capsys):
+    text = (EXAMPLES_DIR / "fourbar_1d.toml").read_text().replace("L3 = 4.0", "L3 = 0.5")
+    path = tmp_path / "short.toml"
+    path.write_text(text)
+    assert main(["check", str(path)]) == 3
+    captured = capsys.readouterr()
+    assert "NO_ASSEMBLY" in captured.err and "nan" in captured.out
