@@ -144,3 +144,20 @@ def test_wrong_groups_are_refused(slider):
         slider.kernels.phi([0, 0], [0, 0, 0])
     with pytest.raises(ValueError, match="trailing axis of length 3"):
         slider.kernels.phi.numpy(np.zeros((4, 2)), np.zeros(3))
+
+
+def test_kernels_accept_polynomial_chaos_numbers():
+    from mbuq.pce import Basis, PolynomialChaos
+
+    p = mbuq.load(str(EXAMPLES_DIR / "fourbar_1d.toml"))
+    basis = Basis(p.distributions, 3)
+    x = [PolynomialChaos.variable(basis, 0)]
+    s = p.kernels.parameters(x)  # L0, L2, L3 constants, L1 = 2 + 0.2 zeta
+    assert all(isinstance(v, PolynomialChaos) for v in s)
+    np.testing.assert_allclose(s[1].coefficients, [2.0, 0.2, 0.0, 0.0], atol=1e-15)
+    q = [PolynomialChaos.constant(v, basis) for v in p.solve().q]
+    phi = p.kernels.phi(q, s)
+    # by hand: only L1 is random, so Phi_x = 0.2 zeta cos(60 deg), Phi_y = 0.2 zeta sin(60 deg)
+    np.testing.assert_allclose(phi[0].coefficients, [0, 0.1, 0, 0], atol=1e-12)
+    np.testing.assert_allclose(phi[1].coefficients, [0, 0.1 * np.sqrt(3), 0, 0], atol=1e-12)
+    assert isinstance(p.kernels.phi_u(q, s)[0][0], PolynomialChaos)
