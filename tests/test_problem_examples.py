@@ -33,7 +33,8 @@ def test_example_loads_and_solves(path):
 
 
 def test_thesis_style_germs_equal_the_distribution_form():
-    one, two = mbuq.load(str(EXAMPLES_DIR / "fourbar_1d.toml")), mbuq.load(str(EXAMPLES_DIR / "fourbar_2d.toml"))
+    one = mbuq.load(EXAMPLES_DIR / "fourbar_1d.toml")
+    two = mbuq.load(EXAMPLES_DIR / "fourbar_2d.toml")
     np.testing.assert_allclose(two.solve().q, one.solve().q, rtol=1e-14)
     assert two.random_variable_names == ("zeta1", "zeta2")
     # zeta1 = 0.5 is L1 = 2.1, the same as fourbar_1d's L1 = 2.1

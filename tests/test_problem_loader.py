@@ -169,7 +169,9 @@ def test_constant_value_without_motion_has_zero_velocity():
 def test_guess_may_depend_on_parameters():
     text = edit(FOURBAR, 'theta2 = { guess = "20 deg" }', 'theta2 = { guess = "L1/10 rad" }')
     p = loads(text)
-    np.testing.assert_allclose(p.kernels.guess.numpy(p.nominal_parameters), [0.2, 1.1344640137963142])
+    # L1/10 rad = 0.2 rad; 65 deg = 1.1344640137963142 rad
+    np.testing.assert_allclose(p.kernels.guess.numpy(p.nominal_parameters),
+                               [0.2, np.radians(65)], rtol=1e-15)
 
 
 # -- errors -------------------------------------------------------------------------

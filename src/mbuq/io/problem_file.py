@@ -167,7 +167,8 @@ class _Loader:
     def problem(self) -> Problem:
         unknown = [k for k in self.data if k not in SECTIONS]
         if unknown:
-            raise self.err(unknown[0], None, f"unknown top-level key; expected one of {list(SECTIONS)}")
+            raise self.err(unknown[0], None,
+                           f"unknown top-level key; expected one of {list(SECTIONS)}")
         name = self.data.get("name", Path(self.source).stem)
         if not isinstance(name, str):
             raise self.err("name", name, "expected a string")
@@ -292,8 +293,11 @@ class _Loader:
                 names = self.names("parameters", time=has_motion)
                 forb = self.forbidden(("parameters",), time=has_motion,
                                       context="driven motions")
-                parse = lambda k: parse_value(spec[k], names, where=self.where(f"{key}.{k}"),  # noqa: E731
-                                              forbidden=forb)
+
+                def parse(k, names=names, forb=forb, key=key, spec=spec):
+                    return parse_value(spec[k], names, where=self.where(f"{key}.{k}"),
+                                       forbidden=forb)
+
                 value = parse("value")
                 velocity = parse("velocity") if "velocity" in spec else sympy.diff(value, t)
                 acceleration = (parse("acceleration") if "acceleration" in spec
@@ -358,7 +362,8 @@ class _Loader:
             raise self.err(f"motion.{extra[0]}", None, "unknown key; expected only 't'")
         grid = raw.get("t")
         if not isinstance(grid, dict):
-            raise self.err("motion.t", grid, "expected a table { start = ..., stop = ..., steps = ... }")
+            raise self.err("motion.t", grid,
+                           "expected a table { start = ..., stop = ..., steps = ... }")
         extra = [k for k in grid if k not in ("start", "stop", "steps")]
         missing = [k for k in ("start", "stop", "steps") if k not in grid]
         if extra or missing:

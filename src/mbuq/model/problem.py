@@ -104,7 +104,8 @@ class Equation:
 
 @dataclass(frozen=True)
 class TimeGrid:
-    """The ``[motion]`` time grid: ``steps`` points from ``start`` to ``stop`` (s), ends included."""
+    """The ``[motion]`` time grid: ``steps`` points from ``start`` to ``stop`` (s), ends
+    included."""
 
     start: float
     stop: float

@@ -65,26 +65,22 @@ class SymbolicModel:
         n = len(self.q)
         qd = sympy.Matrix(self.qd) if n else sympy.zeros(0, 1)
 
-        self.phi = sympy.Matrix([e.expr for e in problem.constraints]) if problem.constraints \
-            else sympy.zeros(0, 1)
-        self.phi_q = self.phi.jacobian(self.q) if self.phi.rows else sympy.zeros(0, n)
-        self.phi_u = self.phi.jacobian(u) if self.phi.rows and u else sympy.zeros(self.phi.rows, len(u))
-        self.phi_v = self.phi.jacobian(v) if self.phi.rows and v else sympy.zeros(self.phi.rows, len(v))
+        self.phi = _column([e.expr for e in problem.constraints])
+        self.phi_q = _jacobian(self.phi, self.q)
+        self.phi_u = _jacobian(self.phi, u)
+        self.phi_v = _jacobian(self.phi, v)
         self.gamma = _quadratic_velocity_term(self.phi_q, self.q, qd)
 
-        self.psi = sympy.Matrix([e.expr for e in problem.outputs]) if problem.outputs \
-            else sympy.zeros(0, 1)
-        self.psi_q = self.psi.jacobian(self.q) if self.psi.rows else sympy.zeros(0, n)
+        self.psi = _column([e.expr for e in problem.outputs])
+        self.psi_q = _jacobian(self.psi, self.q)
         self.psi_gamma = _quadratic_velocity_term(self.psi_q, self.q, qd)
 
         driven = [c for c in problem.coordinates if c.driven]
-        self.drive = sympy.Matrix(
-            [[c.value for c in driven], [c.velocity for c in driven], [c.acceleration for c in driven]]
-        ) if driven else sympy.zeros(3, 0)
-        dependent = [c for c in problem.coordinates if not c.driven]
-        self.guess = sympy.Matrix([c.guess for c in dependent]) if dependent else sympy.zeros(0, 1)
-        self.parameters = sympy.Matrix([p.value for p in problem.parameters]) \
-            if problem.parameters else sympy.zeros(0, 1)
+        self.drive = sympy.Matrix([[c.value for c in driven], [c.velocity for c in driven],
+                                   [c.acceleration for c in driven]]) if driven \
+            else sympy.zeros(3, 0)
+        self.guess = _column([c.guess for c in problem.coordinates if not c.driven])
+        self.parameters = _column([p.value for p in problem.parameters])
 
     @property
     def dependent(self) -> list:
@@ -95,6 +91,15 @@ class SymbolicModel:
     def driven(self) -> list:
         """Driven coordinate symbols v."""
         return [self.q[i] for i in self.v_index]
+
+
+def _column(entries: list) -> sympy.Matrix:
+    return sympy.Matrix(entries) if entries else sympy.zeros(0, 1)
+
+
+def _jacobian(f: sympy.Matrix, x: list) -> sympy.Matrix:
+    # sympy refuses jacobians of empty matrices; the shape still matters to the kernels.
+    return f.jacobian(x) if f.rows and x else sympy.zeros(f.rows, len(x))
 
 
 def _quadratic_velocity_term(jac: sympy.Matrix, q: list, qd: sympy.Matrix) -> sympy.Matrix:
