@@ -1,0 +1,78 @@
+"""Uncertainty propagation through a kinematic problem, method chosen by name."""
+
+from __future__ import annotations
+
+from .result import PropagationResult
+
+__all__ = ["propagate", "METHODS", "DEFAULT_METHOD", "DEFAULT_ORDER"]
+
+DEFAULT_METHOD = "galerkin"
+DEFAULT_ORDER = 3
+
+
+def _propagate_galerkin(problem, **options):
+    from .galerkin import galerkin
+
+    return galerkin(problem, **options)
+
+
+def _propagate_projected_newton(problem, **options):
+    from .galerkin import projected_newton
+
+    return projected_newton(problem, **options)
+
+
+def _propagate_nisp(problem, **options):
+    from .nisp import nisp
+
+    return nisp(problem, **options)
+
+
+def _propagate_regression(problem, **options):
+    from .nisp import regression
+
+    return regression(problem, **options)
+
+
+def _propagate_monte_carlo(problem, **options):
+    from .monte_carlo import monte_carlo
+
+    return monte_carlo(problem, **options)
+
+
+METHODS = {
+    "galerkin": _propagate_galerkin,
+    "projected-newton": _propagate_projected_newton,
+    "nisp": _propagate_nisp,
+    "regression": _propagate_regression,
+    "monte-carlo": _propagate_monte_carlo,
+}
+
+
+def propagate(problem, method: str | None = None, **options) -> PropagationResult:
+    """Propagate the uncertainty of ``problem``'s random variables to its kinematics.
+
+    Parameters
+    ----------
+    problem : mbuq.model.Problem
+        From :func:`mbuq.load`.
+    method : str, optional
+        One of :data:`METHODS`: ``"galerkin"`` (intrusive stochastic
+        Galerkin, default), ``"projected-newton"`` (the thesis's scheme),
+        ``"nisp"`` (quadrature projection), ``"regression"`` (least squares),
+        ``"monte-carlo"``. Default: the problem file's ``[analysis] method``.
+    **options
+        Method options: ``order`` for the PCE methods (default: the file's,
+        else 3); ``samples``, ``seed``, ``grid``, ``drop_failed`` for Monte
+        Carlo; ``quadrature`` and ``nodes`` for NISP; ``oversampling`` and
+        ``seed`` for regression.
+
+    Returns
+    -------
+    PropagationResult
+    """
+    method = method or problem.analysis.get("method") or DEFAULT_METHOD
+    handler = METHODS.get(method)
+    if handler is None:
+        raise ValueError(f"unknown method {method!r}; expected one of {sorted(METHODS)}")
+    return handler(problem, **options)
