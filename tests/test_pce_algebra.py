@@ -47,7 +47,8 @@ def pc_of(shape):
 
 
 def close(a, b, scale=1.0):
-    np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-12 * scale)
+    # Rounding only; the floor keeps subnormal results (c² x.var, c ~ 1e-157) comparable.
+    np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-12 * scale + 1e-300)
 
 
 HYPOTHESIS = settings(max_examples=40, deadline=None)
@@ -154,23 +155,30 @@ def test_product_of_low_degree_expansions_is_exact(data, shape):
     close(np.square(x)(POINTS), x(POINTS) ** 2, scale * scale)
 
 
-def product_rule():
-    # 2P + 1 nodes per variable integrate x·y·Λ_k (degree 3P) exactly.
-    return mbuq.pce.tensor_grid(BASIS.distributions, 2 * BASIS.order + 1)
+def l2_distance(x: PolynomialChaos, y: PolynomialChaos) -> np.ndarray:
+    """‖x - y‖ in L2 of the germs' density, per element."""
+    return np.sqrt(np.tensordot(BASIS.norms, (x.coefficients - y.coefficients) ** 2, axes=(0, 0)))
+
+
+def l2_size(x: PolynomialChaos) -> np.ndarray:
+    return np.sqrt(np.tensordot(BASIS.norms, x.coefficients**2, axes=(0, 0)))
 
 
 @HYPOTHESIS
 @given(data=st.data())
 def test_product_is_the_projection_of_the_product(data):
     x, y = data.draw(pc_of((2,))), data.draw(pc_of((2,)))
-    exact = project(lambda z: x(z) * y(z), BASIS, quadrature=product_rule(), space="germ")
-    scale = np.sqrt(BASIS.norms)[:, None] * (np.abs(x.coefficients).max() + 1) * (np.abs(y.coefficients).max() + 1)
-    np.testing.assert_array_less(np.abs((x * y).coefficients - exact.coefficients) * np.sqrt(BASIS.norms)[:, None], 1e-11 * scale.max())
-    # x**2 and x*x agree; x**3 is the exact projection of the cube (4P+1 ≥ 4P).
-    np.testing.assert_allclose((x**2).coefficients, (x * x).coefficients, rtol=1e-10, atol=1e-10 * scale.max() ** 2)
-    cube = project(lambda z: x(z) ** 3, BASIS, quadrature=mbuq.pce.tensor_grid(BASIS.distributions, 2 * BASIS.order + 2), space="germ")
-    size = np.abs(cube.coefficients).max() + 1
-    np.testing.assert_allclose((x**3).coefficients, cube.coefficients, rtol=1e-10, atol=1e-10 * size)
+    # 2P + 1 nodes per variable integrate x·y·Λ_k (degree 3P) exactly.
+    rule = mbuq.pce.tensor_grid(BASIS.distributions, 2 * BASIS.order + 1)
+    exact = project(lambda z: x(z) * y(z), BASIS, quadrature=rule, space="germ")
+    # Rounding only: relative to the size of the result.
+    np.testing.assert_array_less(l2_distance(x * y, exact), 1e-11 * l2_size(exact) + 1e-300)
+    # x**2 (pseudo-spectral) and x*x (Galerkin) agree: both exact projections.
+    np.testing.assert_array_less(l2_distance(x**2, x * x), 1e-11 * l2_size(x * x) + 1e-300)
+    # x**3 is the exact projection of the cube (its rule is exact to degree 4P + 1).
+    rule = mbuq.pce.tensor_grid(BASIS.distributions, 2 * BASIS.order + 2)
+    cube = project(lambda z: x(z) ** 3, BASIS, quadrature=rule, space="germ")
+    np.testing.assert_array_less(l2_distance(x**3, cube), 1e-11 * l2_size(cube) + 1e-300)
 
 
 def test_mean_and_variance_of_a_product_of_independent_variables():
