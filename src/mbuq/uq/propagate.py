@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+import time
+
 from .result import PropagationResult
 
-__all__ = ["propagate", "METHODS", "DEFAULT_METHOD", "DEFAULT_ORDER"]
+__all__ = ["propagate", "prepare", "METHODS", "DEFAULT_METHOD", "DEFAULT_ORDER"]
 
 DEFAULT_METHOD = "galerkin"
 DEFAULT_ORDER = 3
@@ -75,4 +77,17 @@ def propagate(problem, method: str | None = None, **options) -> PropagationResul
     handler = METHODS.get(method)
     if handler is None:
         raise ValueError(f"unknown method {method!r}; expected one of {sorted(METHODS)}")
-    return handler(problem, **options)
+    start = time.perf_counter()
+    prepare(problem)
+    prepared = time.perf_counter() - start
+    result = handler(problem, **options)
+    result.setup_time_s += prepared
+    return result
+
+
+def prepare(problem) -> None:
+    """Derive the equations and generate every kernel now, so that propagation
+    timings do not include them (they are cached on the problem)."""
+    kernels = problem.kernels
+    for name in kernels._SPEC:
+        getattr(kernels, name).function

@@ -1,0 +1,222 @@
+"""Intrusive polynomial chaos for kinematics (SEED-NOTES §3).
+
+``galerkin`` — the stochastic Galerkin method. The dependent coordinates are
+expanded, ``u(ζ) = Σ_m U_m Λ_m(ζ)``, and the projected constraints
+``⟨Φ(u(ζ), v(ζ), s(ζ)), Λ_l⟩ = 0`` for every ``l`` are solved by Newton's
+method on the block system whose Jacobian has the blocks
+``⟨Φ_u Λ_m, Λ_l⟩ / c_l²``. Velocity and acceleration coefficients solve the
+block-linear Galerkin systems with the same matrix,
+``⟨Φ_u u̇, Λ_l⟩ = -⟨Φ_v v̇, Λ_l⟩`` and ``⟨Φ_u ü, Λ_l⟩ = -⟨γ + Φ_v v̈, Λ_l⟩``.
+
+``projected-newton`` — the thesis's literal scheme: each Newton step is taken
+on the expansions, pointwise in ζ, and the new iterate projected onto the
+basis; velocities and accelerations are the pointwise linear solves with the
+expanded coordinates, projected.
+
+Every inner product ``⟨f, Λ_l⟩`` is computed with the quadrature grid of
+:func:`mbuq.pce.algebra.projection_grid`: ``2 p_j + 1`` Gauss nodes per
+variable (``p_j`` its highest degree), exact for integrands of degree
+``4 p_j + 1``. The integrands are smooth but not polynomial (Φ holds sines
+and cosines of the expansions); with that grid their aliasing error is far
+below the truncation error of the expansion at the same order, so the result
+is the Galerkin solution to the accuracy that matters. The grid falls back to
+a Smolyak grid of level ``2P`` when the tensor grid would exceed 20 000 nodes.
+Outputs ``Z = Ψ(q; s)`` and random driven coordinates are projected with the
+same grid.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from ..errors import ConvergenceError, SingularConfigurationError
+from ..kinematics import TOL, solve_stacked
+from .spectral import SpectralSetup
+
+__all__ = ["galerkin", "projected_newton", "MAX_ITER"]
+
+#: Newton iteration budget of the intrusive methods, per time step.
+MAX_ITER = 50
+
+
+def galerkin(problem, *, order: int = 3, tol: float = TOL, max_iter: int = MAX_ITER, **unused):
+    """Intrusive stochastic Galerkin propagation; see the module docstring.
+
+    Parameters
+    ----------
+    problem : mbuq.model.Problem
+    order : int
+        Total order of the expansion.
+    tol : float
+        Relative Newton tolerance on the coefficient update,
+        ``max|ΔU| ≤ tol · max(1, max|U|)`` (the thesis's 1e-9).
+    max_iter : int
+        Iteration budget per time step.
+
+    Returns
+    -------
+    PropagationResult
+    """
+    return _run(problem, order, tol, max_iter, "galerkin", _galerkin_step)
+
+
+def projected_newton(problem, *, order: int = 3, tol: float = TOL, max_iter: int = MAX_ITER,
+                     **unused):
+    """The thesis's projected Newton scheme; parameters as in :func:`galerkin`."""
+    return _run(problem, order, tol, max_iter, "projected-newton", _projected_step)
+
+
+def _run(problem, order, tol, max_iter, method, step):
+    start = time.perf_counter()
+    setup = SpectralSetup.build(problem, order)
+    nodes = setup.node_solution()  # assembly check everywhere, and the initial iterate
+    sm = problem.symbolic
+    u_idx, v_idx = sm.u_index, sm.v_index
+    n_terms, n_t = setup.basis.n_terms, setup.times.size
+    n = len(sm.q)
+    shape = (n_terms, n_t, n)
+    Qc, QDc, QDDc = np.zeros(shape), np.zeros(shape), np.zeros(shape)
+    n_o = len(problem.outputs)
+    Zc, ZDc, ZDDc = (np.zeros((n_terms, n_t, n_o)) for _ in range(3))
+    iterations = []
+    q_nodes = nodes.q.reshape(setup.n_nodes, n_t, n)
+    for j, t in enumerate(setup.times):
+        drive = setup.drive[j]
+        v, vd, vdd = drive[:, 0], drive[:, 1], drive[:, 2]
+        U0 = setup.project(q_nodes[:, j][:, u_idx])
+        U, Ud, Udd, its = step(setup, problem.kernels, U0, v, vd, vdd, u_idx, v_idx, n, tol,
+                               max_iter, float(t))
+        iterations.append(its)
+        q, qd, qdd = (_assemble(setup.at_nodes(c), x, u_idx, v_idx, n)
+                      for c, x in ((U, v), (Ud, vd), (Udd, vdd)))
+        Qc[:, j], QDc[:, j], QDDc[:, j] = (
+            _assemble(c, setup.project(x), u_idx, v_idx, n)
+            for c, x in ((U, v), (Ud, vd), (Udd, vdd))
+        )
+        if n_o:
+            z, zd, zdd = _outputs(problem.kernels, q, qd, qdd, setup.parameters)
+            Zc[:, j], ZDc[:, j], ZDDc[:, j] = setup.project(z), setup.project(zd), setup.project(zdd)
+    levels = setup.quantities.from_arrays(Qc, QDc, QDDc, Zc, ZDc, ZDDc)
+    wall = time.perf_counter() - start
+    return setup.result(
+        method, levels, wall, samples=None, seed=None, nodes=setup.n_nodes,
+        extra={"newton_iterations": iterations if setup.timed else iterations[0],
+               "quadrature": setup.grid.kind},
+    )
+
+
+def _assemble(dependent, driven, u_idx, v_idx, n):
+    out = np.empty(dependent.shape[:-1] + (n,))
+    out[..., u_idx] = dependent
+    out[..., v_idx] = driven
+    return out
+
+
+def _outputs(kern, q, qd, qdd, S):
+    jac = kern.psi_q.numpy(q, S)
+    z = kern.psi.numpy(q, S)
+    zd = np.einsum("bon,bn->bo", jac, qd)
+    zdd = np.einsum("bon,bn->bo", jac, qdd) + kern.psi_gamma.numpy(q, qd, S)
+    return z, zd, zdd
+
+
+def _block_jacobian(setup, jac_u):
+    """``J[(l, c), (m, i)] = Σ_k P[l, k] Φ_u[k, c, i] Λ_m(ζ_k)``, shape (N k, N k)."""
+    n_terms, k = setup.basis.n_terms, jac_u.shape[-1]
+    blocks = np.einsum("lq,qci,qm->lcmi", setup.projector, jac_u, setup.design, optimize=True)
+    return blocks.reshape(n_terms * k, n_terms * k)
+
+
+def _solve_block(J, rhs, t, what):
+    try:
+        x = np.linalg.solve(J, rhs.reshape(-1))
+    except np.linalg.LinAlgError:
+        raise SingularConfigurationError(
+            f"the Galerkin {what} system is singular at t={t:.6g} s: the mechanism is at "
+            "or near a singular configuration somewhere in the parameter support"
+        ) from None
+    return x.reshape(rhs.shape)
+
+
+def _converged(dU, U, tol):
+    return np.max(np.abs(dU), initial=0.0) <= tol * max(1.0, np.max(np.abs(U), initial=0.0))
+
+
+def _not_converged(method, t, max_iter, dU):
+    return ConvergenceError(
+        f"{method} Newton iteration did not converge at t={t:.6g} s within {max_iter} "
+        f"iterations (last coefficient update {np.max(np.abs(dU)):.3g})"
+    )
+
+
+def _galerkin_step(setup, kern, U, v, vd, vdd, u_idx, v_idx, n, tol, max_iter, t):
+    S = setup.parameters
+    k = len(u_idx)
+    its = 0
+    if k:
+        for its in range(1, max_iter + 1):
+            q = _assemble(setup.at_nodes(U), v, u_idx, v_idx, n)
+            residual = setup.project(kern.phi.numpy(q, S))
+            J = _block_jacobian(setup, kern.phi_u.numpy(q, S))
+            dU = _solve_block(J, -residual, t, "position")
+            U = U + dU
+            if not np.all(np.isfinite(U)):
+                raise _not_converged("galerkin", t, its, dU)
+            if _converged(dU, U, tol):
+                break
+        else:
+            raise _not_converged("galerkin", t, max_iter, dU)
+    q = _assemble(setup.at_nodes(U), v, u_idx, v_idx, n)
+    if not k:
+        empty = np.zeros((setup.basis.n_terms, 0))
+        return U, empty, empty, its
+    J = _block_jacobian(setup, kern.phi_u.numpy(q, S))
+    jac_v = kern.phi_v.numpy(q, S)
+    Ud = _solve_block(J, setup.project(-np.einsum("qcr,qr->qc", jac_v, vd)), t, "velocity")
+    qd = _assemble(setup.at_nodes(Ud), vd, u_idx, v_idx, n)
+    rhs = -(kern.gamma.numpy(q, qd, S) + np.einsum("qcr,qr->qc", jac_v, vdd))
+    Udd = _solve_block(J, setup.project(rhs), t, "acceleration")
+    return U, Ud, Udd, its
+
+
+def _pointwise_solve(jac_u, rhs, t, what):
+    x, singular = solve_stacked(jac_u, rhs)
+    if np.any(singular):
+        raise SingularConfigurationError(
+            f"Phi_u is singular at {int(singular.sum())} quadrature node(s) during the "
+            f"projected-Newton {what} solve at t={t:.6g} s"
+        )
+    return x
+
+
+def _projected_step(setup, kern, U, v, vd, vdd, u_idx, v_idx, n, tol, max_iter, t):
+    S = setup.parameters
+    k = len(u_idx)
+    its = 0
+    if not k:
+        empty = np.zeros((setup.basis.n_terms, 0))
+        return U, empty, empty, its
+    for its in range(1, max_iter + 1):
+        u = setup.at_nodes(U)
+        q = _assemble(u, v, u_idx, v_idx, n)
+        step = _pointwise_solve(kern.phi_u.numpy(q, S), -kern.phi.numpy(q, S), t, "position")
+        U_new = setup.project(u + step)
+        dU = U_new - U
+        U = U_new
+        if not np.all(np.isfinite(U)):
+            raise _not_converged("projected-newton", t, its, dU)
+        if _converged(dU, U, tol):
+            break
+    else:
+        raise _not_converged("projected-newton", t, max_iter, dU)
+    q = _assemble(setup.at_nodes(U), v, u_idx, v_idx, n)
+    jac_u = kern.phi_u.numpy(q, S)
+    jac_v = kern.phi_v.numpy(q, S)
+    ud = _pointwise_solve(jac_u, -np.einsum("qcr,qr->qc", jac_v, vd), t, "velocity")
+    Ud = setup.project(ud)
+    qd = _assemble(setup.at_nodes(Ud), vd, u_idx, v_idx, n)
+    rhs = -(kern.gamma.numpy(q, qd, S) + np.einsum("qcr,qr->qc", jac_v, vdd))
+    Udd = setup.project(_pointwise_solve(jac_u, rhs, t, "acceleration"))
+    return U, Ud, Udd, its

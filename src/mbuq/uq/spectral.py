@@ -1,0 +1,214 @@
+"""What the polynomial chaos methods share: the basis and quadrature of a problem,
+the parameters and driven motions at the nodes, the assembly check, and the
+conversion of coefficient arrays into a :class:`PropagationResult`."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from itertools import product
+
+import numpy as np
+
+from ..errors import AssemblyError, ConvergenceError, SingularConfigurationError
+from ..kinematics import Status, solve
+from ..pce import Basis, PolynomialChaos
+from ..pce.quadrature import Grid
+from .quantities import QuantitySet
+from .result import LEVELS, PropagationResult, QuantityResult
+
+__all__ = ["SpectralSetup", "check_order", "failure_message"]
+
+#: Problems with at most this many bounded random variables also probe the
+#: corners of the parameter support for assembly (2^d extra deterministic solves).
+MAX_CORNER_VARIABLES = 10
+
+
+def check_order(order) -> int:
+    """Validate a PCE order (a non-negative integer)."""
+    if isinstance(order, bool) or not isinstance(order, (int, np.integer)) or order < 0:
+        raise ValueError(f"PCE order must be a non-negative integer, got {order!r}")
+    return int(order)
+
+
+@dataclass(eq=False)
+class SpectralSetup:
+    """A problem's basis, a quadrature grid and everything evaluated at its nodes.
+
+    Attributes
+    ----------
+    basis : Basis
+    grid : Grid
+        Germ-space nodes and weights.
+    design : ndarray, shape (n_nodes, n_terms)
+        ``Λ_i`` at the nodes.
+    projector : ndarray, shape (n_terms, n_nodes)
+        ``P[i, k] = w_k Λ_i(ζ_k) / c_i²``: coefficients of a function from
+        its node values, ``c = P @ f``.
+    parameters : ndarray, shape (n_nodes, m)
+        Parameter values at the nodes (SI units).
+    times : ndarray, shape (n_t,)
+        Time points (s); ``[0.0]`` for a single configuration.
+    drive : ndarray, shape (n_t, n_nodes, 3, r)
+        Driven values, velocities, accelerations at the nodes.
+    """
+
+    problem: object
+    basis: Basis
+    grid: Grid
+    design: np.ndarray
+    projector: np.ndarray
+    parameters: np.ndarray
+    times: np.ndarray
+    drive: np.ndarray
+    quantities: QuantitySet
+
+    @classmethod
+    def build(cls, problem, order: int, grid: Grid | None = None, basis: Basis | None = None):
+        """Set up ``problem`` at ``order`` on ``grid`` (default: the basis's projection grid)."""
+        if not problem.random_variables:
+            raise ValueError(
+                f"problem {problem.name!r} has no random variables: nothing to propagate"
+            )
+        order = check_order(order)
+        basis = basis or Basis(list(problem.distributions), order)
+        if grid is None:
+            from ..pce.algebra import projection_grid
+
+            grid = projection_grid(basis)
+        design = basis.evaluate(grid.nodes)
+        projector = (design * grid.weights[:, None]).T / basis.norms[:, None]
+        parameters = problem.parameter_values(basis.to_physical(grid.nodes))
+        times = problem.time if problem.time is not None else np.array([0.0])
+        drive = np.stack([problem.kernels.drive.numpy(parameters, float(t)) for t in times])
+        return cls(problem, basis, grid, design, projector, parameters, times, drive,
+                   QuantitySet.of(problem))
+
+    @property
+    def n_nodes(self) -> int:
+        return self.grid.n_nodes
+
+    @property
+    def timed(self) -> bool:
+        return self.problem.time is not None
+
+    def node_solution(self):
+        """Deterministic solves at the nodes, all time steps; raises if any fails.
+
+        Also solves at the corners of the support of the bounded random
+        variables, so a mechanism that cannot assemble near the edge of the
+        support is reported even when every interior node assembles.
+
+        Returns
+        -------
+        KinematicsResult
+            Arrays of shape ``(n_nodes, n_t, ...)``.
+        """
+        corners = self._corner_parameters()
+        parameters = self.parameters if corners is None else np.vstack([self.parameters, corners])
+        solution = solve(self.problem, parameters, time=self.times)
+        status = solution.status.reshape(parameters.shape[0], -1)
+        failed = np.flatnonzero(np.any(status != Status.OK, axis=1))
+        if failed.size:
+            raise_failure(self.problem, self.basis, parameters, status, failed, self.n_nodes,
+                          self.times if self.timed else None)
+        if corners is None:
+            return solution
+        return _take(solution, slice(0, self.n_nodes))
+
+    def _corner_parameters(self):
+        dists = self.basis.distributions
+        bounds = []
+        for d in dists:
+            low, high = d.support
+            bounds.append([v for v in (low, high) if np.isfinite(v)] or [d.mean])
+        if sum(len(b) > 1 for b in bounds) == 0 or len(dists) > MAX_CORNER_VARIABLES:
+            return None
+        return self.problem.parameter_values(np.array(list(product(*bounds)), dtype=float))
+
+    def project(self, node_values: np.ndarray) -> np.ndarray:
+        """Coefficients ``(n_terms, ...)`` of node values ``(n_nodes, ...)``."""
+        return np.tensordot(self.projector, node_values, axes=(1, 0))
+
+    def at_nodes(self, coefficients: np.ndarray) -> np.ndarray:
+        """Node values ``(n_nodes, ...)`` of coefficients ``(n_terms, ...)``."""
+        return np.tensordot(self.design, coefficients, axes=(1, 0))
+
+    def result(self, method: str, levels: dict, wall_time_s: float, **fields) -> PropagationResult:
+        """A :class:`PropagationResult` from coefficient arrays.
+
+        Parameters
+        ----------
+        levels : dict
+            ``{level: ndarray (n_terms, n_t, n_quantities)}``.
+        """
+        names = self.problem.random_variable_names
+        results = {}
+        for level in LEVELS:
+            coefficients = levels[level]
+            if not self.timed:
+                coefficients = coefficients[:, 0]
+            expansion = PolynomialChaos(coefficients, self.basis)
+            mean, std = expansion.mean, expansion.std
+            first, total = expansion.sobol_first(), expansion.sobol_total()
+            results[level] = {
+                name: QuantityResult(
+                    mean=mean[..., j],
+                    std=std[..., j],
+                    coefficients=coefficients[..., j],
+                    sobol_first={v: first[i][..., j] for i, v in enumerate(names)},
+                    sobol_total={v: total[i][..., j] for i, v in enumerate(names)},
+                )
+                for j, name in enumerate(self.quantities.names)
+            }
+        return PropagationResult(
+            problem=self.problem.name,
+            method=method,
+            order=self.basis.order,
+            terms=self.basis.n_terms,
+            wall_time_s=wall_time_s,
+            results=results,
+            random_variables=tuple(names),
+            time=self.times if self.timed else None,
+            basis=self.basis,
+            **fields,
+        )
+
+
+def _take(solution, index):
+    from dataclasses import replace
+
+    arrays = {k: getattr(solution, k)[index] for k in
+              ("parameters", "q", "qd", "qdd", "z", "zd", "zdd", "status", "iterations")}
+    return replace(solution, **arrays)
+
+
+def failure_message(problem, parameters, status, failed, limit: int = 3, times=None) -> str:
+    """Describe failing parameter sets: how many, why, and the values of the first few."""
+    lines = []
+    for row in failed[:limit]:
+        bad = np.flatnonzero(status[row] != Status.OK)
+        reason = Status(int(status[row, bad[0]])).reason
+        values = ", ".join(f"{n}={v:.6g}" for n, v in zip(problem.parameter_names, parameters[row]))
+        when = f" at t={times[bad[0]]:.6g} s" if times is not None else ""
+        lines.append(f"  {values}{when}: {reason}")
+    more = f"\n  ... and {failed.size - limit} more" if failed.size > limit else ""
+    return "\n".join(lines) + more
+
+
+def raise_failure(problem, basis, parameters, status, failed, n_nodes, times) -> None:
+    """Raise the error matching the first failure, naming parameters and values."""
+    first = status[failed[0]]
+    code = Status(int(first[first != Status.OK][0]))
+    where = "quadrature nodes" if failed[0] < n_nodes else "corners of the parameter support"
+    message = (
+        f"problem {problem.name!r}: the deterministic solve fails at {failed.size} of "
+        f"{parameters.shape[0]} {where} and support corners; a polynomial chaos expansion "
+        f"needs the mechanism to work everywhere in the support of "
+        f"{list(problem.random_variable_names)}:\n"
+        + failure_message(problem, parameters, status, failed, times=times)
+    )
+    if code in (Status.NO_ASSEMBLY, Status.INVALID_INPUT):
+        raise AssemblyError(message)
+    if code == Status.SINGULAR:
+        raise SingularConfigurationError(message)
+    raise ConvergenceError(message)
