@@ -103,19 +103,27 @@ class SpectralSetup:
         KinematicsResult
             Arrays of shape ``(n_nodes, n_t, ...)``.
         """
-        corners = self._corner_parameters()
-        parameters = self.parameters if corners is None else np.vstack([self.parameters, corners])
+        random = self.basis.to_physical(self.grid.nodes)
+        corners = self._corners()
+        if corners is not None:
+            random = np.vstack([random, corners])
+        parameters = self.problem.parameter_values(random)
+        parameters[: self.n_nodes] = self.parameters
         solution = solve(self.problem, parameters, time=self.times)
         status = solution.status.reshape(parameters.shape[0], -1)
         failed = np.flatnonzero(np.any(status != Status.OK, axis=1))
         if failed.size:
-            raise_failure(self.problem, self.basis, parameters, status, failed, self.n_nodes,
+            n_corners = 0 if corners is None else corners.shape[0]
+            where = f"{self.n_nodes} quadrature nodes" + (
+                f" and {n_corners} corners of the support" if n_corners else "")
+            raise_failure(self.problem, random, status, failed, where,
                           self.times if self.timed else None)
         if corners is None:
             return solution
         return _take(solution, slice(0, self.n_nodes))
 
-    def _corner_parameters(self):
+    def _corners(self):
+        """Corners of the support of the bounded random variables (physical values)."""
         dists = self.basis.distributions
         bounds = []
         for d in dists:
@@ -123,7 +131,7 @@ class SpectralSetup:
             bounds.append([v for v in (low, high) if np.isfinite(v)] or [d.mean])
         if sum(len(b) > 1 for b in bounds) == 0 or len(dists) > MAX_CORNER_VARIABLES:
             return None
-        return self.problem.parameter_values(np.array(list(product(*bounds)), dtype=float))
+        return np.array(list(product(*bounds)), dtype=float)
 
     def project(self, node_values: np.ndarray) -> np.ndarray:
         """Coefficients ``(n_terms, ...)`` of node values ``(n_nodes, ...)``."""
@@ -182,30 +190,32 @@ def _take(solution, index):
     return replace(solution, **arrays)
 
 
-def failure_message(problem, parameters, status, failed, limit: int = 3, times=None) -> str:
-    """Describe failing parameter sets: how many, why, and the values of the first few."""
+def failure_message(problem, random, status, failed, limit: int = 3, times=None) -> str:
+    """Describe failing samples: the random-variable values, the parameters and why."""
+    parameters = problem.parameter_values(random[failed[:limit]])
+    random_names = problem.random_variable_names
     lines = []
-    for row in failed[:limit]:
+    for row, values in zip(failed[:limit], parameters):
         bad = np.flatnonzero(status[row] != Status.OK)
         reason = Status(int(status[row, bad[0]])).reason
-        values = ", ".join(f"{n}={v:.6g}" for n, v in zip(problem.parameter_names, parameters[row]))
+        shown = [f"{n}={v:.6g}" for n, v in zip(random_names, random[row])]
+        shown += [f"{n}={v:.6g}" for n, v in zip(problem.parameter_names, values)
+                  if n not in random_names]
         when = f" at t={times[bad[0]]:.6g} s" if times is not None else ""
-        lines.append(f"  {values}{when}: {reason}")
+        lines.append(f"  {', '.join(shown)}{when}: {reason}")
     more = f"\n  ... and {failed.size - limit} more" if failed.size > limit else ""
     return "\n".join(lines) + more
 
 
-def raise_failure(problem, basis, parameters, status, failed, n_nodes, times) -> None:
-    """Raise the error matching the first failure, naming parameters and values."""
+def raise_failure(problem, random, status, failed, where: str, times) -> None:
+    """Raise the error matching the first failure, naming random variables and values."""
     first = status[failed[0]]
     code = Status(int(first[first != Status.OK][0]))
-    where = "quadrature nodes" if failed[0] < n_nodes else "corners of the parameter support"
     message = (
-        f"problem {problem.name!r}: the deterministic solve fails at {failed.size} of "
-        f"{parameters.shape[0]} {where} and support corners; a polynomial chaos expansion "
-        f"needs the mechanism to work everywhere in the support of "
-        f"{list(problem.random_variable_names)}:\n"
-        + failure_message(problem, parameters, status, failed, times=times)
+        f"problem {problem.name!r}: the deterministic solve fails at {failed.size} of the "
+        f"{where}; a polynomial chaos expansion needs the mechanism to work everywhere in "
+        f"the support of {list(problem.random_variable_names)}:\n"
+        + failure_message(problem, random, status, failed, times=times)
     )
     if code in (Status.NO_ASSEMBLY, Status.INVALID_INPUT):
         raise AssemblyError(message)
