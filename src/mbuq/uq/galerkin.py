@@ -74,6 +74,13 @@ def _run(problem, order, tol, max_iter, method, step):
     nodes = setup.node_solution()  # assembly check everywhere, and the initial iterate
     sm = problem.symbolic
     u_idx, v_idx = sm.u_index, sm.v_index
+    if not u_idx:
+        # An open chain has no constraints to solve: every quantity is an explicit
+        # function of ζ, and both intrusive methods reduce to its projection.
+        wall = time.perf_counter() - start
+        return setup.result(method, setup.project_solution(nodes), wall, samples=None,
+                            seed=None, nodes=setup.n_nodes,
+                            extra={"newton_iterations": 0, "quadrature": setup.grid.kind})
     n_terms, n_t = setup.basis.n_terms, setup.times.size
     n = len(sm.q)
     shape = (n_terms, n_t, n)

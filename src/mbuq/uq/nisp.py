@@ -120,13 +120,7 @@ def _from_points(problem, basis, grid, method, start, samples=None, seed=None, e
                 f"{basis.n_terms} terms; raise the oversampling"
             )
         setup.projector = np.linalg.pinv(scaled) / scale[:, None]
-    solution = setup.node_solution()
-    n_t = setup.times.size
-    values = setup.quantities.from_kinematics(solution)
-    levels = {
-        level: setup.project(array.reshape(setup.n_nodes, n_t, -1))
-        for level, array in values.items()
-    }
+    levels = setup.project_solution(setup.node_solution())
     wall = time.perf_counter() - start
     return setup.result(method, levels, wall, samples=samples, seed=seed, nodes=setup.n_nodes,
                         extra=extra or {})

@@ -133,6 +133,15 @@ class SpectralSetup:
             return None
         return np.array(list(product(*bounds)), dtype=float)
 
+    def project_solution(self, solution) -> dict:
+        """Coefficients ``{level: (n_terms, n_t, n_quantities)}`` of a node solution."""
+        values = self.quantities.from_kinematics(solution)
+        n_t = self.times.size
+        return {
+            level: self.project(array.reshape(self.n_nodes, n_t, -1))
+            for level, array in values.items()
+        }
+
     def project(self, node_values: np.ndarray) -> np.ndarray:
         """Coefficients ``(n_terms, ...)`` of node values ``(n_nodes, ...)``."""
         return np.tensordot(self.projector, node_values, axes=(1, 0))
