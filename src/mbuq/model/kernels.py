@@ -198,5 +198,13 @@ class KernelSet:
                                        [(g, table[g]) for g in groups], vector)
         return self._cache[name]
 
+    @cached_property
+    def staged(self):
+        """The staged kernels of the lean sampling solver
+        (:class:`mbuq.model.staged.StagedKernels`), generated on first use."""
+        from .staged import StagedKernels
+
+        return StagedKernels(self.symbolic)
+
     def __dir__(self):
         return sorted(set(super().__dir__()) | set(self._SPEC))

@@ -1,0 +1,147 @@
+"""Staged numeric kernels for sampling: each subexpression computed once, when its inputs
+are known.
+
+:mod:`mbuq.model.kernels` generates one function per matrix (Φ, Φ_u, γ, ...),
+each recomputing every sine and cosine it needs. A Monte Carlo solve evaluates
+Φ and Φ_u together at every Newton iteration, and Φ_u, Φ_v, Ψ, Ψ_q, γ and Ψ̇_q q̇
+at the solution, mostly on the same trigonometric terms; and many terms (the
+crank's ``L1*cos(theta1)``) do not depend on the unknowns at all. Here the
+expressions are split into stages by the symbols that become known at each:
+
+========  =========================  ==========================================
+stage     new symbols                evaluates
+========  =========================  ==========================================
+prelude   s, v, v̇ (per time step)    every subexpression free of u and u̇
+newton    u (each iteration)         Φ, Φ_u (sharing common subexpressions)
+solution  u (converged)              Φ_u, Φ_v, Ψ, Ψ_q, and the u̇-free factors
+                                     of γ and Ψ̇_q q̇
+rates     u̇                          γ, Ψ̇_q q̇ from those factors
+========  =========================  ==========================================
+
+A subexpression is moved ("hoisted") to the earliest stage where all its
+symbols are known: maximal subtrees, and for sums and products the group of
+their terms/factors free of the later symbols. Each stage is one
+``sympy.lambdify(..., cse=True)`` function, so a sine shared by Φ and Φ_u is
+computed once per iteration. The expressions are the same as the
+:class:`~mbuq.model.kernels.KernelSet`'s; only the evaluation order changes,
+so results agree with them up to rounding.
+
+Calling convention: *component first*, like ``Kernel.__call__``: every
+argument is one float or 1-D array (one entry per sample), and each function
+returns a flat list whose entries are floats (constants) or arrays.
+"""
+
+from __future__ import annotations
+
+import sympy
+
+__all__ = ["StagedKernels"]
+
+
+def _depends(expr, varying) -> bool:
+    return bool(expr.free_symbols & varying)
+
+
+class _Hoister:
+    """Replace subexpressions free of the ``varying`` symbols by fresh symbols.
+
+    ``table`` maps each hoisted expression to its symbol, shared between calls
+    so that a subexpression met twice is hoisted once.
+    """
+
+    def __init__(self, varying, prefix: str):
+        self.varying = frozenset(varying)
+        self.prefix = prefix
+        self.table: dict = {}
+
+    def symbol(self, expr):
+        if expr not in self.table:
+            self.table[expr] = sympy.Dummy(f"{self.prefix}{len(self.table)}")
+        return self.table[expr]
+
+    def __call__(self, expr):
+        if expr.is_Atom:
+            return expr
+        if not _depends(expr, self.varying):
+            return self.symbol(expr)
+        if expr.is_Add or expr.is_Mul:
+            free = [a for a in expr.args if not _depends(a, self.varying)]
+            bound = [self(a) for a in expr.args if _depends(a, self.varying)]
+            if len(free) == 1 and free[0].is_Atom:
+                # A lone number or symbol stays: hoisting it would only add an argument.
+                bound.append(free[0])
+            elif free:
+                bound.append(self.symbol(expr.func(*free)))
+            return expr.func(*bound)
+        return expr.func(*[self(a) for a in expr.args])
+
+    @property
+    def symbols(self) -> list:
+        return list(self.table.values())
+
+    @property
+    def expressions(self) -> list:
+        return list(self.table.keys())
+
+
+def _lambdify(args, exprs):
+    if not exprs:
+        return lambda *a: []
+    # dummify: declared names can never clash with the generated code's own names.
+    return sympy.lambdify(args, list(exprs), modules="numpy", cse=True, dummify=True)
+
+
+class StagedKernels:
+    """The four stage functions of a problem (see the module docstring).
+
+    Parameters
+    ----------
+    symbolic : mbuq.model.symbolic.SymbolicModel
+
+    Attributes
+    ----------
+    k, r, n, n_c, n_o : int
+        Dependent and driven coordinates, all coordinates, constraints, outputs.
+    prelude : callable
+        ``prelude(*s, *v, *vd) -> c`` (list of hoisted values).
+    newton : callable
+        ``newton(*u, *c, *s, *v, *vd) -> [*Φ (n_c), *Φ_u (n_c·k, row-major)]``.
+    solution : callable
+        ``solution(*u, *c, *s, *v, *vd) -> [*Φ_u, *Φ_v (n_c·r), *Ψ (n_o), *Ψ_q (n_o·n), *h]``
+        where ``h`` are the u̇-free factors passed on to ``rates``.
+    rates : callable
+        ``rates(*ud, *h, *u, *s, *v, *vd) -> [*γ (n_c), *Ψ̇_q q̇ (n_o)]``.
+    n_prelude, n_factors : int
+        Lengths of ``c`` and ``h``.
+    """
+
+    def __init__(self, symbolic):
+        sm = symbolic
+        u = sm.dependent
+        v = sm.driven
+        ud = [sm.qd[i] for i in sm.u_index]
+        vd = [sm.qd[i] for i in sm.v_index]
+        s = list(sm.s)
+        self.k, self.r, self.n = len(u), len(v), len(sm.q)
+        self.n_c, self.n_o = sm.phi.rows, sm.psi.rows
+        base = s + v + vd
+
+        rates_hoist = _Hoister(ud, "h")
+        rates = [rates_hoist(e) for e in list(sm.gamma) + list(sm.psi_gamma)]
+        factors = rates_hoist.symbols
+
+        pre = _Hoister(u, "c")
+        newton = [pre(e) for e in list(sm.phi) + list(sm.phi_u)]
+        solution = [pre(e) for e in list(sm.phi_u) + list(sm.phi_v) + list(sm.psi)
+                    + list(sm.psi_q) + rates_hoist.expressions]
+        c = pre.symbols
+        self.n_prelude, self.n_factors = len(c), len(factors)
+
+        self.prelude = _lambdify(base, pre.expressions)
+        self.newton = _lambdify(u + c + base, newton)
+        self.solution = _lambdify(u + c + base, solution)
+        self.rates = _lambdify(ud + factors + u + base, rates)
+
+    def __repr__(self) -> str:
+        return (f"StagedKernels(k={self.k}, r={self.r}, n_c={self.n_c}, n_o={self.n_o}, "
+                f"prelude={self.n_prelude}, factors={self.n_factors})")
