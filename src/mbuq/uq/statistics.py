@@ -13,7 +13,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy import stats
 
 __all__ = ["RunningMoments"]
 
@@ -33,16 +32,18 @@ class RunningMoments:
     m4: np.ndarray | float = 0.0
 
     @classmethod
-    def of(cls, values) -> "RunningMoments":
-        """Moments of a chunk ``values`` of shape ``(n, *shape)``."""
+    def of(cls, values, axis: int = 0) -> "RunningMoments":
+        """Moments of a chunk ``values`` of shape ``(n, *shape)``, or with the samples
+        along ``axis`` (``axis=-1`` for a contiguous sample axis, the fast layout)."""
         values = np.asarray(values, dtype=float)
-        n = values.shape[0]
+        n = values.shape[axis]
         if n == 0:
             return cls()
-        mean = values.mean(axis=0)
+        mean = values.mean(axis=axis, keepdims=True)
         d = values - mean
         d2 = d * d
-        return cls(n, mean, d2.sum(axis=0), (d2 * d).sum(axis=0), (d2 * d2).sum(axis=0))
+        return cls(n, np.squeeze(mean, axis=axis), d2.sum(axis=axis), (d2 * d).sum(axis=axis),
+                   (d2 * d2).sum(axis=axis))
 
     def merge(self, other: "RunningMoments") -> "RunningMoments":
         """The moments of the union of both sample sets (pairwise update)."""
@@ -109,7 +110,9 @@ class RunningMoments:
 
     def interval(self, which: str = "mean", confidence: float = 0.999):
         """Normal-approximation confidence interval ``(low, high)`` for the mean or std."""
-        z = stats.norm.ppf(0.5 + confidence / 2.0)
+        from scipy.special import ndtri
+
+        z = ndtri(0.5 + confidence / 2.0)
         if which == "mean":
             centre, se = self.mean, self.stderr_mean
         elif which == "std":

@@ -1,0 +1,313 @@
+"""Monte Carlo propagation: seeded samples, solved chunk by chunk, streaming statistics.
+
+The baseline every polynomial-chaos method is measured against (SEED-NOTES §3).
+Samples of the random variables are drawn, mapped to parameters, solved by the
+lean batched solver (:mod:`mbuq.kinematics.batch`: the general generated
+kernels, no per-sample Python loop) and reduced to mean and standard deviation
+with :class:`~mbuq.uq.statistics.RunningMoments`, chunk by chunk, so memory is
+bounded at any sample count and the statistics do not depend on the chunk size
+(up to rounding).
+
+Sampling
+--------
+Each random variable draws from its own generator, spawned from
+``numpy.random.SeedSequence(seed)``; the chunks take consecutive draws from
+these streams, so chunking never changes which samples are drawn. Without a
+seed one is drawn from fresh OS entropy and reported in the result, so every
+run can be reproduced.
+
+With ``grid=True`` (the thesis's design) ``samples`` is the number ``n`` of
+values drawn per variable, and every one of the ``n ** N_u`` combinations is
+solved; the combinations are generated chunk by chunk from their index
+(first variable slowest, as ``itertools.product``), never all at once.
+
+Failures
+--------
+A sample fails when its solve fails at any time step (no assembly, no
+convergence, singular configuration, invalid input). Unless ``drop_failed`` is
+given, the first chunk with failures stops the run with an error naming how
+many samples failed, why, and the random-variable values of the first ones;
+with ``drop_failed`` they are left out of the statistics and counted in the
+result's ``failed`` / ``dropped``.
+"""
+
+from __future__ import annotations
+
+import sys
+import time as _time
+
+import numpy as np
+
+from ..errors import AssemblyError, ConvergenceError, ProblemFileError, \
+    SingularConfigurationError
+from ..kinematics.batch import BatchSolver
+from ..kinematics.result import Status
+from .quantities import QuantitySet
+from .result import LEVELS, PropagationResult, QuantityResult
+from .statistics import RunningMoments
+
+__all__ = ["monte_carlo", "DEFAULT_SAMPLES", "chunk_size"]
+
+#: Samples when neither the call nor the file's ``[analysis]`` gives a count.
+DEFAULT_SAMPLES = 10_000
+#: Samples per chunk for one configuration: measured fastest on a 2-core machine for
+#: the four-bar (arrays of 128 KiB stay in the L2 cache; larger chunks are ~30 % slower).
+CHUNK = 2**14
+#: Bound on samples × time steps per chunk, so a long motion keeps chunks small.
+CHUNK_POINTS = 2**16
+#: Failing samples whose values the error message lists.
+SHOWN_FAILURES = 3
+
+
+def chunk_size(n_time: int) -> int:
+    """Default samples per chunk for a motion of ``n_time`` steps (1 without a motion)."""
+    return max(64, min(CHUNK, CHUNK_POINTS // max(1, n_time)))
+
+
+def _option(problem, name, value, default):
+    """``value`` if given, else the file's ``[analysis] name``, else ``default``;
+    returns ``(value, from_file)``."""
+    if value is not None:
+        return value, False
+    if name in problem.analysis:
+        return problem.analysis[name], True
+    return default, False
+
+
+def _count(name, value, from_file, problem) -> int:
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
+        if from_file:
+            raise ProblemFileError(f"{problem.source}: analysis.{name}: expected a positive "
+                                   f"integer, got {value!r}")
+        raise ValueError(f"{name} must be a positive integer, got {value!r}")
+    return int(value)
+
+
+def _seed(value, from_file, problem) -> int:
+    if value is None:
+        # Fresh entropy, reported in the result so the run can be repeated.
+        return int(np.random.SeedSequence().entropy)
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 0:
+        if from_file:
+            raise ProblemFileError(f"{problem.source}: analysis.seed: expected a non-negative "
+                                   f"integer, got {value!r}")
+        raise ValueError(f"seed must be a non-negative integer, got {value!r}")
+    return int(value)
+
+
+def _flag(name, value, from_file, problem) -> bool:
+    if not isinstance(value, (bool, np.bool_)):
+        if from_file:
+            raise ProblemFileError(f"{problem.source}: analysis.{name}: expected true or "
+                                   f"false, got {value!r}")
+        raise ValueError(f"{name} must be True or False, got {value!r}")
+    return bool(value)
+
+
+class _Progress:
+    """A one-line text progress bar on stderr (carriage-return updates, ~5 per second)."""
+
+    def __init__(self, total: int, enabled: bool):
+        self.total, self.enabled = total, enabled
+        self.last = 0.0
+        self.start = _time.perf_counter()
+
+    def update(self, done: int) -> None:
+        if not self.enabled:
+            return
+        now = _time.perf_counter()
+        if now - self.last < 0.2 and done < self.total:
+            return
+        self.last = now
+        fraction = done / self.total
+        bar = "#" * int(30 * fraction)
+        rate = done / max(now - self.start, 1e-9)
+        sys.stderr.write(f"\rmonte-carlo [{bar:<30}] {100 * fraction:5.1f}% "
+                         f"{done:.3g}/{self.total:.3g} samples, {rate:.3g}/s")
+        sys.stderr.flush()
+
+    def close(self) -> None:
+        if self.enabled:
+            sys.stderr.write("\n")
+            sys.stderr.flush()
+
+
+class _Sampler:
+    """Consecutive chunks of random-variable samples, as a list of (size,) columns."""
+
+    def __init__(self, problem, n: int, seed: int, grid: bool):
+        self.distributions = problem.distributions
+        streams = np.random.SeedSequence(seed).spawn(len(self.distributions))
+        self.rngs = [np.random.default_rng(s) for s in streams]
+        self.grid = grid
+        n_random = len(self.distributions)
+        if grid:
+            self.values = [d.sample(n, rng=g) for d, g in zip(self.distributions, self.rngs)]
+            self.total = n**n_random
+            # Place values of the index digits, first variable slowest.
+            self.strides = [n ** (n_random - 1 - j) for j in range(n_random)]
+            self.n = n
+        else:
+            self.total = n
+
+    def take(self, start: int, stop: int) -> list:
+        if not self.grid:
+            return [d.sample(stop - start, rng=g) for d, g in zip(self.distributions, self.rngs)]
+        index = np.arange(start, stop, dtype=np.int64)
+        return [values[(index // stride) % self.n]
+                for values, stride in zip(self.values, self.strides)]
+
+
+def _failure_error(problem, x_cols, status, failed, done, times):
+    """The error for a chunk with failed samples: counts by reason, first values, ranges."""
+    names = problem.random_variable_names
+    rows = np.flatnonzero(failed)
+    first_step = np.argmax(status[rows] != Status.OK, axis=1)
+    codes = status[rows, first_step]
+    reasons = {Status(int(c)): int(np.sum(codes == c)) for c in np.unique(codes)}
+    why = "; ".join(f"{count} x {code.name}: {code.reason}" for code, count in reasons.items())
+    shown = []
+    for i, row in enumerate(rows[:SHOWN_FAILURES]):
+        values = ", ".join(f"{name}={x_cols[j][row]:.6g}" for j, name in enumerate(names))
+        at = f" at t={times[first_step[i]]:.6g} s" if times is not None else ""
+        shown.append(f"({values}){at}")
+    ranges = ", ".join(f"{name} in [{np.min(x_cols[j][rows]):.6g}, {np.max(x_cols[j][rows]):.6g}]"
+                       for j, name in enumerate(names))
+    message = (f"Monte Carlo: {rows.size} of the first {done} samples failed ({why}); first "
+               f"failing sample(s): {'; '.join(shown)}; the failing samples have {ranges}. "
+               "Statistics are not reported with failed samples: restrict the distributions "
+               "to where the mechanism assembles, or drop them with drop_failed=True "
+               "(mbuq run --drop-failed).")
+    worst = Status(int(codes[0]))
+    if worst in (Status.NO_ASSEMBLY, Status.INVALID_INPUT):
+        return AssemblyError(message)
+    if worst == Status.SINGULAR:
+        return SingularConfigurationError(message)
+    return ConvergenceError(message)
+
+
+def monte_carlo(problem, *, samples=None, seed=None, grid=None, drop_failed=None,
+                chunk=None, progress=None, order=None) -> PropagationResult:
+    """Monte Carlo propagation of the problem's random variables to its kinematics.
+
+    Parameters
+    ----------
+    problem : mbuq.model.Problem
+    samples : int, optional
+        Number of samples; with ``grid=True``, the number ``n`` of values per
+        random variable (``n ** N_u`` solves in all). Default: the file's
+        ``[analysis] samples``, else :data:`DEFAULT_SAMPLES`.
+    seed : int, optional
+        Seed of ``numpy.random.SeedSequence`` (default: the file's
+        ``[analysis] seed``, else fresh entropy; reported in the result).
+    grid : bool, optional
+        The thesis's full-factorial design (default: ``[analysis] grid``, else False).
+    drop_failed : bool, optional
+        Leave failed samples out of the statistics instead of raising
+        (default: ``[analysis] drop_failed``, else False).
+    chunk : int, optional
+        Samples per chunk (default: :func:`chunk_size`, at most 2**14, fewer
+        over a long motion). Only speed and memory depend on it.
+    progress : bool, optional
+        Show a progress bar on stderr; default: when stderr is a terminal.
+    order : ignored
+        Accepted so that one set of options can be passed to every method.
+
+    Returns
+    -------
+    PropagationResult
+        Method ``"monte-carlo"``; per quantity the sample mean, the sample
+        standard deviation and their standard errors (arrays over time over
+        a motion). ``samples`` is the number of samples drawn (``n ** N_u``
+        for a grid), ``failed``/``dropped`` the failed samples left out.
+
+    Raises
+    ------
+    AssemblyError, SingularConfigurationError, ConvergenceError
+        When samples fail and ``drop_failed`` is False (or every sample fails).
+    """
+    del order  # not a Monte Carlo option
+    value, from_file = _option(problem, "samples", samples, DEFAULT_SAMPLES)
+    n = _count("samples", value, from_file, problem)
+    value, from_file = _option(problem, "seed", seed, None)
+    seed = _seed(value, from_file, problem)
+    value, from_file = _option(problem, "grid", grid, False)
+    grid = _flag("grid", value, from_file, problem)
+    value, from_file = _option(problem, "drop_failed", drop_failed, False)
+    drop_failed = _flag("drop_failed", value, from_file, problem)
+    times = problem.time
+    n_t = 1 if times is None else times.size
+    chunk = chunk_size(n_t) if chunk is None else _count("chunk", chunk, False, problem)
+    if not problem.random_variables:
+        raise ValueError(f"problem {problem.name!r} has no random variables to propagate")
+    if grid and n ** len(problem.random_variables) > 2**62:
+        raise ValueError(f"grid of {n} values per variable for {len(problem.random_variables)} "
+                         "variables has more than 2**62 combinations")
+
+    quantities = QuantitySet.of(problem)
+    solver = BatchSolver(problem)
+    _ = solver.staged, problem.kernels.parameters.function  # generated before the clock
+
+    start = _time.perf_counter()
+    sampler = _Sampler(problem, n, seed, grid)
+    total = sampler.total
+    bar = _Progress(total, sys.stderr.isatty() if progress is None else bool(progress))
+    moments = {level: RunningMoments() for level in LEVELS}
+    failed = 0
+    reasons: dict = {}
+    try:
+        for begin in range(0, total, chunk):
+            end = min(total, begin + chunk)
+            size = end - begin
+            x_cols = sampler.take(begin, end)
+            columns = problem.kernels.parameters.function(*x_cols)
+            q, qd, qdd, z, zd, zdd, status, _ = solver.solve_columns(columns, size, times)
+            # (n_quantities, n_t, size): the sample axis last, contiguous for the reductions.
+            index = quantities.coordinate_index
+            levels = {"position": np.concatenate([q[index], z]),
+                      "velocity": np.concatenate([qd[index], zd]),
+                      "acceleration": np.concatenate([qdd[index], zdd])}
+            bad = np.any(status != Status.OK, axis=0)
+            if np.any(bad):
+                status = status.T  # (size, n_t)
+                if not drop_failed:
+                    raise _failure_error(problem, x_cols, status, bad, end, times)
+                failed += int(np.count_nonzero(bad))
+                rows = status[bad]
+                first = rows[np.arange(rows.shape[0]), np.argmax(rows != Status.OK, axis=1)]
+                for c in np.unique(first):
+                    name = Status(int(c)).name
+                    reasons[name] = reasons.get(name, 0) + int(np.sum(first == c))
+                levels = {level: values[..., ~bad] for level, values in levels.items()}
+            for level, values in levels.items():
+                if times is None:
+                    values = values[:, 0]
+                moments[level] = moments[level].merge(RunningMoments.of(values, axis=-1))
+            bar.update(end)
+    finally:
+        bar.close()
+    if failed == total:
+        raise AssemblyError(f"Monte Carlo: all {total} samples failed ({reasons}); "
+                            "no statistics to report")
+    wall = _time.perf_counter() - start
+
+    results = {}
+    for level in LEVELS:
+        m = moments[level]
+        mean, std = np.asarray(m.mean), np.asarray(m.std)
+        se_mean, se_std = np.asarray(m.stderr_mean), np.asarray(m.stderr_std)
+        results[level] = {
+            name: QuantityResult(mean=mean[i].copy(), std=std[i].copy(),
+                                 stderr_mean=se_mean[i].copy(), stderr_std=se_std[i].copy())
+            for i, name in enumerate(quantities.names)}
+    extra = {"chunk": chunk, "grid": grid}
+    if grid:
+        extra["samples_per_variable"] = n
+    if reasons:
+        extra["failures"] = reasons
+    return PropagationResult(
+        problem=problem.name, method="monte-carlo", order=None, terms=None, samples=total,
+        seed=seed, wall_time_s=wall, results=results,
+        random_variables=problem.random_variable_names, time=times,
+        failed=failed, dropped=failed, extra=extra)
+
