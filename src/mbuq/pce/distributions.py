@@ -27,7 +27,6 @@ from dataclasses import dataclass
 from typing import ClassVar
 
 import numpy as np
-from scipy import stats
 
 from ..errors import DistributionError
 
@@ -111,16 +110,19 @@ class Distribution:
         return (np.asarray(value, dtype=float) - self.loc) / self.scale
 
     # -- the germ ------------------------------------------------------------
+    # Germ moments, support and sampling are closed forms / numpy generators:
+    # importing scipy.stats costs most of a second, which every command would pay.
+    germ_support: tuple[float, float]
+    germ_mean: float
+    germ_var: float
+
     @property
     def germ(self):
         """The standard germ as a frozen ``scipy.stats`` distribution."""
         raise NotImplementedError
 
-    @property
-    def germ_support(self) -> tuple[float, float]:
-        """Support of the germ ``(low, high)``, possibly infinite."""
-        low, high = self.germ.support()
-        return float(low), float(high)
+    def _draw_germ(self, rng: np.random.Generator, n: int) -> np.ndarray:
+        raise NotImplementedError
 
     # -- statistics in physical units ---------------------------------------
     @property
@@ -132,12 +134,12 @@ class Distribution:
     @property
     def mean(self) -> float:
         """Mean in parameter units."""
-        return float(self.to_physical(self.germ.mean()))
+        return float(self.to_physical(self.germ_mean))
 
     @property
     def var(self) -> float:
         """Variance in squared parameter units."""
-        return float(self.scale**2 * self.germ.var())
+        return float(self.scale**2 * self.germ_var)
 
     @property
     def std(self) -> float:
@@ -158,8 +160,7 @@ class Distribution:
 
     def sample_germ(self, n: int, rng=None) -> np.ndarray:
         """Draw ``n`` germ values with generator ``rng`` (seed, Generator or None)."""
-        n = _sample_count(n)
-        return np.asarray(self.germ.rvs(size=n, random_state=np.random.default_rng(rng)), float)
+        return self._draw_germ(np.random.default_rng(rng), _sample_count(n))
 
     def sample(self, n: int, rng=None) -> np.ndarray:
         """Draw ``n`` physical values with generator ``rng`` (seed, Generator or None)."""
@@ -209,9 +210,18 @@ class Uniform(Distribution):
         self.loc = 0.5 * (low + high)
         self.scale = 0.5 * (high - low)
 
+    germ_support = (-1.0, 1.0)
+    germ_mean = 0.0
+    germ_var = 1.0 / 3.0
+
     @property
     def germ(self):
+        from scipy import stats
+
         return stats.uniform(loc=-1.0, scale=2.0)
+
+    def _draw_germ(self, rng, n):
+        return rng.uniform(-1.0, 1.0, n)
 
     @property
     def support(self) -> tuple[float, float]:
@@ -240,9 +250,18 @@ class Normal(Distribution):
         self.family = Family("hermite")
         self.loc, self.scale = self._mean, self._std
 
+    germ_support = (-np.inf, np.inf)
+    germ_mean = 0.0
+    germ_var = 1.0
+
     @property
     def germ(self):
+        from scipy import stats
+
         return stats.norm()
+
+    def _draw_germ(self, rng, n):
+        return rng.standard_normal(n)
 
     def to_dict(self) -> dict:
         return {"distribution": "normal", "mean": self._mean, "std": self._std}
@@ -276,9 +295,25 @@ class Beta(Distribution):
         self.loc = 0.5 * (low + high)
         self.scale = 0.5 * (high - low)
 
+    germ_support = (-1.0, 1.0)
+
+    @property
+    def germ_mean(self) -> float:
+        return 2.0 * self.alpha / (self.alpha + self.beta) - 1.0
+
+    @property
+    def germ_var(self) -> float:
+        a, b = self.alpha, self.beta
+        return 4.0 * a * b / ((a + b) ** 2 * (a + b + 1.0))
+
     @property
     def germ(self):
+        from scipy import stats
+
         return stats.beta(self.alpha, self.beta, loc=-1.0, scale=2.0)
+
+    def _draw_germ(self, rng, n):
+        return 2.0 * rng.beta(self.alpha, self.beta, n) - 1.0
 
     @property
     def support(self) -> tuple[float, float]:
@@ -313,9 +348,18 @@ class Exponential(Distribution):
         self.family = Family("laguerre")
         self.loc, self.scale = self.shift, 1.0 / self.rate
 
+    germ_support = (0.0, np.inf)
+    germ_mean = 1.0
+    germ_var = 1.0
+
     @property
     def germ(self):
+        from scipy import stats
+
         return stats.expon()
+
+    def _draw_germ(self, rng, n):
+        return rng.standard_exponential(n)
 
     def to_dict(self) -> dict:
         return {"distribution": "exponential", "rate": self.rate, "shift": self.shift}
@@ -343,9 +387,24 @@ class Gamma(Distribution):
         self.family = Family("genlaguerre", a=self.shape - 1.0)
         self.loc, self.scale = self.shift, self._scale
 
+    germ_support = (0.0, np.inf)
+
+    @property
+    def germ_mean(self) -> float:
+        return self.shape
+
+    @property
+    def germ_var(self) -> float:
+        return self.shape
+
     @property
     def germ(self):
+        from scipy import stats
+
         return stats.gamma(self.shape)
+
+    def _draw_germ(self, rng, n):
+        return rng.standard_gamma(self.shape, n)
 
     def to_dict(self) -> dict:
         return {

@@ -73,7 +73,7 @@ class PolynomialChaos(NDArrayOperatorsMixin):
         unit[index] = 1
         row = int(np.flatnonzero((basis.multi_indices == unit).all(axis=1))[0])
         coefficients = np.zeros(basis.n_terms)
-        germ_mean = float(dist.germ.mean())
+        germ_mean = float(dist.germ_mean)
         coefficients[0] = germ_mean
         coefficients[row] = 1.0 / slope
         if physical:
