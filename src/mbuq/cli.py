@@ -79,7 +79,129 @@ def _cmd_check(args) -> int:
     return EXIT_OK
 
 
-_COMMANDS = [_add_demo, _add_check]
+def _count_type(minimum: int, what: str):
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected {what}, got {text!r}") from None
+        if value < minimum:
+            raise argparse.ArgumentTypeError(f"expected {what}, got {text!r}")
+        return value
+
+    return parse
+
+
+def _add_run(sub) -> None:
+    from .uq.propagate import METHODS
+
+    p = sub.add_parser(
+        "run",
+        help="propagate the uncertainty of a problem file (PCE or Monte Carlo)",
+        description="Propagate the random parameters of a problem file to the positions, "
+        "velocities and accelerations of its coordinates and outputs, and print the mean and "
+        "standard deviation of each (SI units). Defaults come from the file's [analysis] "
+        "table; flags override them. Exit status 2 for invalid flags or files, 3 when the "
+        "analysis fails (e.g. the mechanism cannot be assembled for some parameter values).",
+    )
+    p.add_argument("file", help="TOML problem file (format: docs/problem-files.md)")
+    p.add_argument("--method", choices=sorted(METHODS),
+                   help="propagation method (default: the file's, else galerkin)")
+    p.add_argument("--order", type=_count_type(0, "a non-negative integer"),
+                   help="PCE order (default: the file's, else 3)")
+    p.add_argument("--samples", type=_count_type(1, "a positive integer"),
+                   help="Monte Carlo samples; with --grid, samples per random variable "
+                   "(default: the file's, else 10000)")
+    p.add_argument("--seed", type=_count_type(0, "a non-negative integer"),
+                   help="random seed (default: the file's, else fresh entropy, reported)")
+    p.add_argument("--grid", action="store_true", default=None,
+                   help="Monte Carlo on all combinations of N values per variable (N^n runs)")
+    p.add_argument("--drop-failed", action="store_true", default=None,
+                   help="Monte Carlo: leave samples that fail to solve out of the statistics "
+                   "(and report how many) instead of stopping")
+    p.add_argument("--json", metavar="PATH|-",
+                   help="write the result as JSON to PATH, or to stdout with '-' (no table)")
+    p.add_argument("--quiet", action="store_true",
+                   help="no table and no progress bar")
+    p.set_defaults(handler=_cmd_run)
+
+
+def _cmd_run(args) -> int:
+    import json
+    import os
+    import time
+
+    from .io import load
+    from .uq.propagate import DEFAULT_METHOD, DEFAULT_ORDER, propagate
+    from .report.tables import format_result
+
+    if args.json not in (None, "-"):
+        folder = os.path.dirname(os.path.abspath(args.json))
+        if not os.path.isdir(folder):
+            print(f"mbuq: error: --json {args.json}: folder {folder} does not exist",
+                  file=sys.stderr)
+            return EXIT_USAGE
+    start = time.perf_counter()
+    problem = load(args.file)
+    loaded = time.perf_counter() - start
+    method = args.method or problem.analysis.get("method") or DEFAULT_METHOD
+    monte_carlo = method == "monte-carlo"
+    mc_only = [flag for flag, value in (("--samples", args.samples), ("--grid", args.grid),
+                                        ("--drop-failed", args.drop_failed)) if value]
+    if mc_only and not monte_carlo:
+        print(f"mbuq: note: {', '.join(mc_only)} apply to --method monte-carlo; ignored for "
+              f"{method}", file=sys.stderr)
+    options = {"seed": args.seed}
+    if monte_carlo:
+        options.update(samples=args.samples, grid=args.grid, drop_failed=args.drop_failed,
+                       progress=False if args.quiet else None)
+    else:
+        options["order"] = args.order if args.order is not None else \
+            problem.analysis.get("order", DEFAULT_ORDER)
+    try:
+        result = propagate(problem, method, **options)
+    except ValueError as exc:
+        if isinstance(exc, MbuqError):
+            raise
+        print(f"mbuq: error: {exc}", file=sys.stderr)
+        return EXIT_USAGE
+    result.setup_time_s += loaded
+    if result.dropped:
+        reasons = result.extra.get("failures", {})
+        print(f"mbuq: dropped {result.dropped} of {result.samples} samples that failed to "
+              f"solve ({reasons}); statistics use the other {result.samples - result.dropped}",
+              file=sys.stderr)
+    document = json.dumps(result.to_dict(), allow_nan=False)
+    if args.json == "-":
+        sys.stdout.write(document + "\n")
+    else:
+        if args.json is not None:
+            _write_atomically(args.json, document + "\n")
+        if not args.quiet:
+            print(format_result(result))
+    return EXIT_OK
+
+
+def _write_atomically(path: str, text: str) -> None:
+    """Write ``text`` to ``path`` through a temporary file in the same folder and a
+    rename, so a reader never sees a partial file."""
+    import os
+    import tempfile
+
+    folder = os.path.dirname(os.path.abspath(path))
+    handle, temporary = tempfile.mkstemp(dir=folder, prefix=f".{os.path.basename(path)}.",
+                                         suffix=".tmp")
+    try:
+        with os.fdopen(handle, "w", encoding="utf-8") as stream:
+            stream.write(text)
+        os.replace(temporary, path)
+    except BaseException:
+        if os.path.exists(temporary):
+            os.unlink(temporary)
+        raise
+
+
+_COMMANDS = [_add_demo, _add_check, _add_run]
 
 
 def build_parser() -> argparse.ArgumentParser:

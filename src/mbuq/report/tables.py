@@ -1,0 +1,86 @@
+"""Plain-text tables of propagation results (what ``mbuq run`` prints).
+
+The table reads the same :class:`~mbuq.uq.result.PropagationResult` as the
+JSON output, so the two cannot disagree.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["format_result"]
+
+
+def _number(value) -> str:
+    value = float(value)
+    return "nan" if not np.isfinite(value) else f"{value:.9g}"
+
+
+def _header(result) -> list[str]:
+    lines = [result.problem]
+    if result.method == "monte-carlo":
+        what = f"{result.samples} samples"
+        if result.extra.get("grid"):
+            n = result.extra.get("samples_per_variable")
+            what += f" (grid: {n} per variable, all combinations)"
+        what += f", seed {result.seed}"
+    else:
+        what = f"order {result.order}, {result.terms} terms"
+        if result.nodes is not None:
+            what += f", {result.nodes} nodes"
+        if result.samples is not None:
+            what += f", {result.samples} samples"
+    lines.append(f"method {result.method}: {what}")
+    lines.append(f"propagation {result.wall_time_s:.4g} s, setup {result.setup_time_s:.4g} s "
+                 "(loading, derivation, kernels)")
+    lines.append(f"random variables: {', '.join(result.random_variables)}")
+    if result.dropped:
+        lines.append(f"dropped {result.dropped} failed samples of {result.samples}")
+    if result.time is not None:
+        t = np.asarray(result.time)
+        lines.append(f"over the motion ({t.size} steps, t = {t[0]:g} .. {t[-1]:g} s): mean and "
+                     f"std at the final time t = {t[-1]:g} s; max std over the motion "
+                     "(use --json for every time step)")
+    lines.append("SI units: rad, m; velocities per s, accelerations per s^2")
+    return lines
+
+
+def _top_sobol(q) -> str:
+    if not q.sobol_total:
+        return ""
+    best_name, best = None, -np.inf
+    for name, value in q.sobol_total.items():
+        value = float(np.nanmax(np.atleast_1d(value)))
+        if value > best:
+            best_name, best = name, value
+    return f"{best_name} {best:.3f}"
+
+
+def format_result(result) -> str:
+    """A table per level: quantity, mean, std, and the MC standard errors or the
+    largest Sobol total index (PCE methods)."""
+    lines = _header(result)
+    mc = result.method == "monte-carlo"
+    timed = result.time is not None
+    columns = ["mean", "std"]
+    if timed:
+        columns.append("max std")
+    columns += ["stderr(mean)", "stderr(std)"] if mc else ["top Sobol total"]
+    width = 16
+    name_width = max([len(level) for level in result.results]
+                     + [len(n) + 2 for qs in result.results.values() for n in qs])
+    for level, quantities in result.results.items():
+        lines.append("")
+        lines.append(f"{level:<{name_width}}" + "".join(f"{c:>{width}}" for c in columns))
+        for name, q in quantities.items():
+            mean, std = np.atleast_1d(q.mean), np.atleast_1d(q.std)
+            row = [_number(mean[-1]), _number(std[-1])]
+            if timed:
+                row.append(_number(np.nanmax(std)) if np.any(np.isfinite(std)) else "nan")
+            if mc:
+                row += [_number(np.atleast_1d(q.stderr_mean)[-1]),
+                        _number(np.atleast_1d(q.stderr_std)[-1])]
+            else:
+                row.append(_top_sobol(q))
+            lines.append(f"  {name:<{name_width - 2}}" + "".join(f"{c:>{width}}" for c in row))
+    return "\n".join(lines)
