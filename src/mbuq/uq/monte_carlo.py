@@ -246,7 +246,9 @@ def monte_carlo(problem, *, samples=None, seed=None, grid=None, drop_failed=None
 
     quantities = QuantitySet.of(problem)
     solver = BatchSolver(problem)
+    generating = _time.perf_counter()
     _ = solver.staged, problem.kernels.parameters.function  # generated before the clock
+    generated = _time.perf_counter() - generating
 
     start = _time.perf_counter()
     sampler = _Sampler(problem, n, seed, grid)
@@ -307,7 +309,7 @@ def monte_carlo(problem, *, samples=None, seed=None, grid=None, drop_failed=None
         extra["failures"] = reasons
     return PropagationResult(
         problem=problem.name, method="monte-carlo", order=None, terms=None, samples=total,
-        seed=seed, wall_time_s=wall, results=results,
+        seed=seed, wall_time_s=wall, setup_time_s=generated, results=results,
         random_variables=problem.random_variable_names, time=times,
         failed=failed, dropped=failed, extra=extra)
 

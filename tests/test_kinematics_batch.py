@@ -1,0 +1,99 @@
+"""The lean sampling solver (mbuq.kinematics.batch) against the general one.
+
+Both solve the same equations to the same tolerance; the lean path only
+evaluates them in another order (staged kernels, lockstep Newton) and hands the
+difficult samples to the general path, so values must agree to rounding and
+statuses exactly.
+"""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import mbuq
+from mbuq.io import loads
+from mbuq.kinematics import Status, solve
+from mbuq.kinematics.batch import solve_batch
+
+EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
+FIELDS = ("q", "qd", "qdd", "z", "zd", "zdd")
+
+
+def _samples(problem, n, seed):
+    rng = np.random.default_rng(seed)
+    return np.column_stack([d.sample(n, rng=rng) for d in problem.distributions])
+
+
+def _assert_same(a, b, atol=1e-11, rtol=1e-9):
+    np.testing.assert_array_equal(a.status, b.status)
+    for field in FIELDS:
+        x, y = getattr(a, field), getattr(b, field)
+        assert x.shape == y.shape, field
+        np.testing.assert_array_equal(np.isnan(x), np.isnan(y), err_msg=field)
+        np.testing.assert_allclose(x, y, rtol=rtol, atol=atol, err_msg=field)
+
+
+@pytest.mark.parametrize("name", ["fourbar_1d", "fourbar_2d", "scara_kinematics",
+                                  "slider_crank", "watt_sixbar"])
+def test_matches_general_solver_on_examples(name):
+    problem = mbuq.load(EXAMPLES / f"{name}.toml")
+    n = 50 if problem.time is not None else 3000
+    S = problem.parameter_values(_samples(problem, n, 7))
+    _assert_same(solve(problem, S), solve_batch(problem, S))
+
+
+def failing_fourbar():
+    """A four-bar that cannot close for part of its crank range: with L2 = 2, L3 = 4 the
+    loop needs |BD| <= L2 + L3 = 6, i.e. L1 <= (5 + sqrt(69)) / 2 = 6.6533 at 60 deg."""
+    text = (EXAMPLES / "fourbar_1d.toml").read_text()
+    for old, new in [("low = 1.8, high = 2.2", "low = 5.5, high = 7.5"), ("L2 = 6.0", "L2 = 2.0"),
+                     ('"20 deg"', '"-40 deg"'), ('"65 deg"', '"95 deg"')]:
+        text = text.replace(old, new)
+    return loads(text, source="failing_fourbar.toml")
+
+
+LIMIT = (5 + np.sqrt(69)) / 2
+
+
+def test_failures_classified_like_the_general_solver():
+    problem = failing_fourbar()
+    x = np.linspace(5.5, 7.5, 801)[:, None]
+    S = problem.parameter_values(x)
+    S[5, 1] = np.nan  # invalid input
+    general, lean = solve(problem, S), solve_batch(problem, S)
+    # Velocities grow without bound towards the fold at the limit: compare relatively.
+    _assert_same(general, lean)
+    assert lean.status[5] == Status.INVALID_INPUT
+    ok = np.delete(lean.status == Status.OK, 5)
+    np.testing.assert_array_equal(ok, np.delete(x[:, 0], 5) < LIMIT)
+    assert set(np.delete(lean.status, 5)[~ok]) == {Status.NO_ASSEMBLY}
+
+
+def test_singular_configuration_flagged():
+    # A four-bar at a toggle position: crank and coupler aligned (L1 + L2 = |AC|).
+    text = """
+[parameters]
+L0 = 5.0
+L1 = { distribution = "uniform", low = 1.9, high = 2.1 }
+L2 = 6.0
+L3 = 4.0
+[coordinates]
+theta1 = { driven = true, value = 0.0 }
+theta2 = { guess = 1.0 }
+theta3 = { guess = 1.5 }
+[constraints]
+loop_x = "L1*cos(theta1) + L2*cos(theta2) - L3*cos(theta3) - L0"
+loop_y = "L1*sin(theta1) + L2*sin(theta2) - L3*sin(theta3)"
+"""
+    problem = loads(text)
+    S = problem.parameter_values(np.array([[2.0], [2.05], [1.95]]))
+    _assert_same(solve(problem, S), solve_batch(problem, S))
+
+
+def test_motion_warm_start_and_shapes():
+    problem = mbuq.load(EXAMPLES / "slider_crank.toml")
+    S = problem.parameter_values(_samples(problem, 20, 3))
+    lean = solve_batch(problem, S, time=problem.time[:7])
+    assert lean.q.shape == (20, 7, 3) and lean.status.shape == (20, 7)
+    _assert_same(solve(problem, S, time=problem.time[:7]), lean)
