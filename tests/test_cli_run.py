@@ -1,0 +1,142 @@
+"""`mbuq run`: table, JSON to stdout and to a file, exit statuses, dropped failures."""
+
+import json
+from pathlib import Path
+
+import pytest
+
+from mbuq.cli import EXIT_FAILED, EXIT_OK, EXIT_USAGE, main
+
+EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
+FOURBAR = str(EXAMPLES / "fourbar_1d.toml")
+MC = ["--method", "monte-carlo", "--samples", "2000", "--seed", "1"]
+#: Top-level keys of the run JSON (docs/propagation.md) for one configuration without
+#: failures; a motion adds "time", failures add "failed" and "dropped", quadrature
+#: methods "nodes".
+KEYS = {"problem", "method", "order", "terms", "samples", "seed", "wall_time_s",
+        "setup_time_s", "random_variables", "extra", "results"}
+
+
+def failing_file(tmp_path):
+    """Four-bar that cannot close for L1 > 6.6533 (see tests/test_uq_monte_carlo.py)."""
+    text = (EXAMPLES / "fourbar_1d.toml").read_text()
+    for old, new in [("low = 1.8, high = 2.2", "low = 5.5, high = 7.5"), ("L2 = 6.0", "L2 = 2.0"),
+                     ('"20 deg"', '"-40 deg"'), ('"65 deg"', '"95 deg"')]:
+        text = text.replace(old, new)
+    path = tmp_path / "failing.toml"
+    path.write_text(text)
+    return str(path)
+
+
+def test_table(capsys):
+    assert main(["run", FOURBAR, *MC]) == EXIT_OK
+    out = capsys.readouterr().out
+    assert "method monte-carlo: 2000 samples, seed 1" in out
+    for word in ("position", "velocity", "acceleration", "theta2", "theta3", "Cx", "Cy",
+                 "stderr(mean)", "stderr(std)"):
+        assert word in out
+
+
+def test_json_to_stdout_is_only_the_result(capsys):
+    assert main(["run", FOURBAR, *MC, "--json", "-"]) == EXIT_OK
+    captured = capsys.readouterr()
+    document = json.loads(captured.out)
+    assert set(document) == KEYS
+    assert document["method"] == "monte-carlo" and document["samples"] == 2000
+    assert document["seed"] == 1 and document["order"] is None and document["terms"] is None
+    assert document["setup_time_s"] > 0 and document["wall_time_s"] > 0
+    theta2 = document["results"]["position"]["theta2"]
+    assert set(theta2) == {"mean", "std", "stderr_mean", "stderr_std"}
+    assert set(document["results"]) == {"position", "velocity", "acceleration"}
+
+
+def test_json_over_a_motion_has_time_lists(capsys):
+    scara = str(EXAMPLES / "scara_kinematics.toml")
+    assert main(["run", scara, "--method", "monte-carlo", "--samples", "50", "--seed", "2",
+                 "--json", "-"]) == EXIT_OK
+    document = json.loads(capsys.readouterr().out)
+    assert set(document) == KEYS | {"time"}
+    assert len(document["results"]["acceleration"]["x4"]["mean"]) == len(document["time"])
+
+
+def test_json_to_a_file_and_quiet(tmp_path, capsys):
+    target = tmp_path / "result.json"
+    assert main(["run", FOURBAR, *MC, "--json", str(target), "--quiet"]) == EXIT_OK
+    assert capsys.readouterr().out == ""
+    document = json.loads(target.read_text())
+    assert set(document) == KEYS
+    assert [p.name for p in tmp_path.iterdir()] == ["result.json"]  # no temporary left
+    # without --quiet the table is printed as well
+    assert main(["run", FOURBAR, *MC, "--json", str(target)]) == EXIT_OK
+    assert "theta3" in capsys.readouterr().out
+
+
+def test_file_defaults_and_flag_overrides(tmp_path, capsys):
+    path = tmp_path / "mc.toml"
+    path.write_text((EXAMPLES / "fourbar_1d.toml").read_text()
+                    .replace('method = "galerkin"', 'method = "monte-carlo"')
+                    + "samples = 300\nseed = 5\n")
+    assert main(["run", str(path), "--json", "-"]) == EXIT_OK
+    document = json.loads(capsys.readouterr().out)
+    assert (document["method"], document["samples"], document["seed"]) == ("monte-carlo", 300, 5)
+    assert main(["run", str(path), "--samples", "400", "--json", "-"]) == EXIT_OK
+    assert json.loads(capsys.readouterr().out)["samples"] == 400
+
+
+def test_grid_flag(capsys):
+    two = str(EXAMPLES / "fourbar_2d.toml")
+    assert main(["run", two, "--method", "monte-carlo", "--grid", "--samples", "6",
+                 "--seed", "0", "--json", "-"]) == EXIT_OK
+    document = json.loads(capsys.readouterr().out)
+    assert document["samples"] == 36 and document["extra"]["samples_per_variable"] == 6
+
+
+@pytest.mark.parametrize("flags", [
+    ["--samples", "0"], ["--samples", "many"], ["--seed", "-1"], ["--order", "x"],
+    ["--method", "bogus"], ["--unknown"]])
+def test_bad_flags_exit_2(flags, capsys):
+    with pytest.raises(SystemExit) as info:
+        main(["run", FOURBAR, *flags])
+    assert info.value.code == EXIT_USAGE
+    assert "error" in capsys.readouterr().err
+
+
+def test_bad_files_exit_2(tmp_path, capsys):
+    assert main(["run", str(tmp_path / "missing.toml"), *MC]) == EXIT_USAGE
+    assert "missing.toml" in capsys.readouterr().err
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[parameters\nL1 = 2\n")
+    assert main(["run", str(bad), *MC]) == EXIT_USAGE
+    wrong = tmp_path / "wrong.toml"
+    wrong.write_text((EXAMPLES / "fourbar_1d.toml").read_text() + "samples = -4\n")
+    assert main(["run", str(wrong), "--method", "monte-carlo"]) == EXIT_USAGE
+    assert "analysis.samples" in capsys.readouterr().err
+    assert main(["run", FOURBAR, *MC, "--json", str(tmp_path / "no" / "dir.json")]) == EXIT_USAGE
+
+
+def test_assembly_failure_exit_3_names_values(tmp_path, capsys):
+    target = tmp_path / "out.json"
+    code = main(["run", failing_file(tmp_path), *MC, "--json", str(target)])
+    assert code == EXIT_FAILED
+    err = capsys.readouterr().err
+    assert "samples failed" in err and "L1=" in err and "--drop-failed" in err
+    assert not target.exists()  # a failed run leaves no result file
+
+
+def test_drop_failed_reports_the_count(tmp_path, capsys):
+    code = main(["run", failing_file(tmp_path), *MC, "--drop-failed", "--json", "-"])
+    assert code == EXIT_OK
+    captured = capsys.readouterr()
+    document = json.loads(captured.out)
+    assert document["failed"] == document["dropped"] > 0
+    assert f"dropped {document['dropped']} of 2000 samples" in captured.err
+
+
+def test_pce_table_and_json(capsys):
+    assert main(["run", FOURBAR, "--order", "4"]) == EXIT_OK  # the file's method: galerkin
+    out = capsys.readouterr().out
+    assert "method galerkin: order 4" in out and "top Sobol total" in out and "L1 1.000" in out
+    assert main(["run", FOURBAR, "--order", "2", "--json", "-"]) == EXIT_OK
+    document = json.loads(capsys.readouterr().out)
+    assert document["method"] == "galerkin" and document["order"] == 2
+    assert len(document["results"]["position"]["theta2"]["coefficients"]) == 3
