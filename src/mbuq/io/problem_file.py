@@ -28,6 +28,7 @@ from ..model.problem import (
     TimeGrid,
 )
 from ..pce.distributions import Normal, Uniform, distribution_from_dict
+from .control_file import control_problem, refuse_control_sections
 
 __all__ = ["load", "loads", "SECTIONS"]
 
@@ -42,6 +43,11 @@ SECTIONS = (
     "outputs",
     "motion",
     "analysis",
+    # control problems (mbuq.io.control_file)
+    "dynamics",
+    "trajectory",
+    "control",
+    "time",
 )
 
 _GERM_SHORTHANDS = {"uniform": lambda: Uniform(-1.0, 1.0), "normal": lambda: Normal(0.0, 1.0)}
@@ -175,6 +181,9 @@ class _Loader:
         description = self.data.get("description", "")
         if not isinstance(description, str):
             raise self.err("description", description, "expected a string")
+        if "dynamics" in self.data:
+            return control_problem(self, name, description)
+        refuse_control_sections(self)
 
         random_variables = self.germs()
         parameters, param_rvs = self.parameters()

@@ -135,6 +135,10 @@ class Problem:
     motion: TimeGrid | None = None
     analysis: dict = field(default_factory=dict)
     description: str = ""
+    #: Control problems only (``[dynamics]`` in the file): energies, forces, trajectory.
+    dynamics: object = None
+    #: Control problems only: the controller and time grid (:class:`~mbuq.model.dynamics.ControlSpec`).
+    control: object = None
 
     # -- names and sizes ------------------------------------------------------
     @property
@@ -187,6 +191,11 @@ class Problem:
         """The motion's time grid (s), or None for a single configuration."""
         return None if self.motion is None else self.motion.values
 
+    @property
+    def is_control(self) -> bool:
+        """True for a control problem (the file has ``[dynamics]``): see :mod:`mbuq.control`."""
+        return self.dynamics is not None
+
     # -- parameters as functions of the random variables ----------------------
     @property
     def nominal_random(self) -> np.ndarray:
@@ -236,6 +245,16 @@ class Problem:
         from .kernels import KernelSet
 
         return KernelSet(self.symbolic)
+
+    @cached_property
+    def dynamics_model(self):
+        """M(q; s), N(q, q̇; s) and their kernels (:class:`mbuq.model.dynamics.DynamicsModel`);
+        control problems only."""
+        if self.dynamics is None:
+            raise AttributeError(f"problem {self.name!r} has no [dynamics]: not a control problem")
+        from .dynamics import DynamicsModel
+
+        return DynamicsModel(self)
 
     # -- analysis ---------------------------------------------------------------
     def solve(self, samples=None, **options):
