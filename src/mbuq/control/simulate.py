@@ -1,0 +1,217 @@
+"""Deterministic computed-torque closed loop, batched over parameter sets (SEED-NOTES §5).
+
+Plant: M(q; s_p) q̈ + N(q, q̇; s_p) = f. Controller, with its own parameters s_c
+(the plant's in the ``plant`` setting, their means in the ``nominal`` one):
+
+    e = q_d - q,    w = -K_d ė - K_p e - K_i ∫e,
+    f = M(q; s_c)(q̈_d - w) + N(q, q̇; s_c).
+
+The state of one sample is y = [q, q̇] (plus z = ∫e when some K_i ≠ 0), with
+q(0) = q_d(0) - e(0), q̇(0) = q̇_d(0) (ė(0) = 0) and z(0) = 0. A batch of B
+samples is one ODE of dimension B·len(y): the right-hand side evaluates the
+generated kernels on the whole batch at once and solves the B small systems
+M q̈ = f - N with one batched LAPACK call — no Python loop over samples.
+
+Integration: :func:`scipy.integrate.solve_ivp` with an explicit Runge–Kutta
+method of order 8 (``DOP853``), ``rtol = 1e-10``, ``atol = 1e-12`` by default
+(:data:`SOLVER`). The closed loop is smooth and not stiff for the gains of a
+tracking controller (eigenvalues of the error dynamics of a few 1/s), so an
+explicit high-order method is the cheap way to tight tolerances. With a batch
+the step size is shared, and the error estimate is the RMS over all samples'
+components; samples differ smoothly, so that is close to each sample's own.
+Outputs at the requested times come from the method's dense output.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.integrate import solve_ivp
+
+from ..errors import ConvergenceError
+
+__all__ = ["ClosedLoop", "ClosedLoopModel", "simulate", "SOLVER"]
+
+#: Default integrator settings (``solve_ivp`` method and tolerances).
+SOLVER = {"method": "DOP853", "rtol": 1e-10, "atol": 1e-12}
+
+
+@dataclass(eq=False)
+class ClosedLoop:
+    """A batch of closed-loop motions on a time grid.
+
+    Arrays have shape ``(B, n_t, n)``: samples, times, coordinates (rad or m,
+    their rates per s; forces in N or N·m, conjugate to each coordinate).
+
+    Attributes
+    ----------
+    time : ndarray, shape (n_t,)
+    q, qd : ndarray
+        Joint positions and velocities.
+    error, error_rate : ndarray
+        e = q_d - q and ė = q̇_d - q̇.
+    integral : ndarray or None
+        ∫e dt (with integral action only).
+    force : ndarray
+        Driving forces f of the controller.
+    nfev : int
+        Right-hand side evaluations (each on the whole batch).
+    solver : dict
+        Method and tolerances used.
+    """
+
+    time: np.ndarray
+    q: np.ndarray
+    qd: np.ndarray
+    error: np.ndarray
+    error_rate: np.ndarray
+    integral: np.ndarray | None
+    force: np.ndarray
+    nfev: int = 0
+    solver: dict = field(default_factory=dict)
+
+    def levels(self) -> dict:
+        """``{"position", "velocity", "error", "force"}`` arrays, shape ``(B, n_t, n)``."""
+        return {"position": self.q, "velocity": self.qd, "error": self.error,
+                "force": self.force}
+
+
+class ClosedLoopModel:
+    """The closed-loop right-hand side of one problem, for batches of parameter sets.
+
+    Parameters
+    ----------
+    problem : mbuq.model.Problem
+        A control problem.
+    plant : array_like, shape (B, m)
+        Plant parameters per sample (SI units, ``problem.parameter_names`` order).
+    controller : array_like, shape (m,) or (B, m), optional
+        Controller parameters; default: the plant's (the ``plant`` setting).
+    """
+
+    def __init__(self, problem, plant, controller=None):
+        self.problem = problem
+        self.model = problem.dynamics_model
+        self.spec = problem.control
+        self.n = len(problem.coordinates)
+        self.plant = np.atleast_2d(np.asarray(plant, dtype=float))
+        self.same = controller is None
+        self.controller = self.plant if self.same else np.asarray(controller, dtype=float)
+        self.integral = self.spec.integral
+        self.n_state = 3 * self.n if self.integral else 2 * self.n
+
+    @property
+    def batch(self) -> int:
+        return self.plant.shape[0]
+
+    def initial_state(self) -> np.ndarray:
+        """y(0) of every sample, shape ``(B, n_state)``."""
+        desired = self.model.desired(np.array([self.spec.start]))[0]
+        y0 = np.zeros((self.batch, self.n_state))
+        y0[:, : self.n] = desired[0] - self.spec.initial_error
+        y0[:, self.n: 2 * self.n] = desired[1]
+        return y0
+
+    def outer_loop(self, desired, q, qd, z):
+        """e, ė and q̈_d - w for states of any batch shape (desired broadcasts)."""
+        kp, kd, ki = self.spec.kp, self.spec.kd, self.spec.ki
+        e = desired[..., 0, :] - q
+        ed = desired[..., 1, :] - qd
+        w = -kd * ed - kp * e
+        if z is not None:
+            w = w - ki * z
+        return e, ed, desired[..., 2, :] - w
+
+    def derivative(self, t: float, y: np.ndarray, plant=None, controller=None) -> np.ndarray:
+        """dy/dt for states ``y`` of shape ``(B, n_state)`` at time ``t`` (s).
+
+        ``plant`` and ``controller`` (shape ``(B, m)`` or ``(m,)``) default to
+        the model's own.
+        """
+        n = self.n
+        plant = self.plant if plant is None else plant
+        same = self.same if controller is None else controller is plant
+        controller = (plant if same else self.controller) if controller is None else controller
+        q, qd = y[:, :n], y[:, n: 2 * n]
+        z = y[:, 2 * n:] if self.integral else None
+        desired = self.model.trajectory.numpy(float(t))
+        e, _, accel = self.outer_loop(desired, q, qd, z)
+        mass_p = self.model.mass.numpy(q, plant)
+        bias_p = self.model.bias.numpy(q, qd, plant)
+        if same:
+            # f - N_p = M_p (q̈_d - w): kept as a solve (not short-cut to q̈ = q̈_d - w)
+            # so that the batch shows numerically that the motion is parameter-free.
+            rhs = np.einsum("bij,bj->bi", mass_p, accel)
+        else:
+            mass_c = self.model.mass.numpy(q, controller)
+            bias_c = self.model.bias.numpy(q, qd, controller)
+            rhs = np.einsum("bij,bj->bi", mass_c, accel) + bias_c - bias_p
+        qdd = np.linalg.solve(mass_p, rhs[..., None])[..., 0]
+        out = np.empty_like(y)
+        out[:, :n] = qd
+        out[:, n: 2 * n] = qdd
+        if self.integral:
+            out[:, 2 * n:] = e
+        return out
+
+    def outputs(self, times, states: np.ndarray, controller=None) -> dict:
+        """Positions, velocities, errors, integral and forces from states ``(..., n_t, n_state)``.
+
+        ``controller`` has shape ``(m,)`` or broadcasts against the states'
+        leading axes plus a time axis, e.g. ``(B, 1, m)``.
+        """
+        n = self.n
+        if controller is None:
+            controller = self.controller if self.controller.ndim == 1 else \
+                self.controller[:, None, :]
+        q, qd = states[..., :n], states[..., n: 2 * n]
+        z = states[..., 2 * n:] if self.integral else None
+        desired = self.model.desired(times)  # (n_t, 3, n): broadcasts over leading axes
+        e, ed, accel = self.outer_loop(desired, q, qd, z)
+        mass = self.model.mass.numpy(q, controller)
+        force = np.einsum("...ij,...j->...i", mass, accel) + self.model.bias.numpy(q, qd,
+                                                                                    controller)
+        return {"q": q, "qd": qd, "error": e, "error_rate": ed, "integral": z, "force": force}
+
+
+def simulate(problem, plant, controller=None, *, times=None, solver=None) -> ClosedLoop:
+    """Integrate the closed loop for a batch of plant parameter sets.
+
+    Parameters
+    ----------
+    problem : mbuq.model.Problem
+        A control problem.
+    plant : array_like, shape (m,) or (B, m)
+        Plant parameters (SI units, ``problem.parameter_names`` order).
+    controller : array_like, shape (m,) or (B, m), optional
+        Controller parameters; default: the plant's (``plant`` setting).
+    times : array_like, optional
+        Output times (s); default the problem's ``[time]`` grid.
+    solver : dict, optional
+        Overrides of :data:`SOLVER` (``method``, ``rtol``, ``atol``, and any
+        other ``solve_ivp`` option).
+
+    Returns
+    -------
+    ClosedLoop
+        Arrays of shape ``(B, n_t, n)``.
+    """
+    loop = ClosedLoopModel(problem, plant, controller)
+    times = problem.control.time if times is None else np.asarray(times, dtype=float)
+    settings = {**SOLVER, **(solver or {})}
+    batch, n_state = loop.batch, loop.n_state
+
+    def rhs(t, y):
+        return loop.derivative(t, y.reshape(batch, n_state)).reshape(-1)
+
+    sol = solve_ivp(rhs, (problem.control.start, float(times[-1])),
+                    loop.initial_state().reshape(-1),
+                    t_eval=times, **settings)
+    if not sol.success:
+        raise ConvergenceError(f"problem {problem.name!r}: closed-loop integration failed "
+                               f"({sol.message}); solver settings {settings}")
+    states = sol.y.reshape(batch, n_state, times.size).transpose(0, 2, 1)
+    out = loop.outputs(times, states)
+    return ClosedLoop(times, out["q"], out["qd"], out["error"], out["error_rate"],
+                      out["integral"], out["force"], int(sol.nfev), settings)
