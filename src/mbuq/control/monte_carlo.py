@@ -57,19 +57,24 @@ def inverse_dynamics(problem, parameters: np.ndarray, motion: dict) -> np.ndarra
             + model.bias.numpy(motion["q"], motion["qd"], s))
 
 
-def monte_carlo(problem, *, samples: int = DEFAULT_SAMPLES, seed=None,
-                chunk: int = DEFAULT_CHUNK, controller_model=None, motion: str = "integrate",
-                solver=None, **unused):
+def monte_carlo(problem, *, samples=None, seed=None, grid=None, chunk: int = DEFAULT_CHUNK,
+                controller_model=None, motion: str = "integrate", solver=None, **unused):
     """Monte Carlo propagation through the closed loop; see the module docstring.
 
     Parameters
     ----------
     problem : mbuq.model.Problem
         A control problem.
-    samples : int
-        Number of parameter samples.
+    samples : int, optional
+        Number of parameter samples; with ``grid=True`` the number of values
+        per variable. Default: the file's ``[analysis] samples``, else
+        :data:`DEFAULT_SAMPLES`.
     seed : int, optional
-        Seed of the generator; drawn (and reported) when omitted.
+        Seed of the generator (default: the file's ``[analysis] seed``, else
+        drawn from fresh entropy; reported either way).
+    grid : bool, optional
+        The thesis's design: ``samples`` random values per variable and all
+        ``samples ** N_u`` combinations (default: ``[analysis] grid``, else False).
     chunk : int
         Samples per integrated batch.
     controller_model : {"plant", "nominal"}, optional
@@ -84,6 +89,10 @@ def monte_carlo(problem, *, samples: int = DEFAULT_SAMPLES, seed=None,
     PropagationResult
     """
     start = time.perf_counter()
+    analysis = problem.analysis
+    samples = analysis.get("samples", DEFAULT_SAMPLES) if samples is None else samples
+    seed = analysis.get("seed") if seed is None else seed
+    grid = bool(analysis.get("grid", False) if grid is None else grid)
     setting = controller_model or problem.control.controller_model
     if setting not in ("plant", "nominal"):
         raise ValueError(f"unknown controller_model {setting!r}; expected 'plant' or 'nominal'")
@@ -91,7 +100,8 @@ def monte_carlo(problem, *, samples: int = DEFAULT_SAMPLES, seed=None,
         raise ValueError(f"unknown motion {motion!r}; expected 'integrate' or 'closed-form'")
     if motion == "closed-form" and setting != "plant":
         raise ValueError("motion='closed-form' holds only for controller_model='plant'")
-    if isinstance(samples, bool) or int(samples) != samples or samples < 2:
+    if isinstance(samples, bool) or not isinstance(samples, (int, np.integer)) or \
+            samples < (1 if grid else 2):
         raise ValueError(f"samples must be an integer >= 2, got {samples!r}")
     if isinstance(chunk, bool) or int(chunk) != chunk or chunk < 1:
         raise ValueError(f"chunk must be a positive integer, got {chunk!r}")
@@ -100,6 +110,11 @@ def monte_carlo(problem, *, samples: int = DEFAULT_SAMPLES, seed=None,
     if seed is None:
         seed = int(np.random.SeedSequence().entropy % 2**32)
     rng = np.random.default_rng(seed)
+    per_variable = None
+    if grid:
+        # Full factorial: every combination of the drawn values (first variable slowest).
+        per_variable = _draw(problem, int(samples), rng)
+        samples = int(samples) ** per_variable.shape[1]
     controller = None if setting == "plant" else problem.nominal_parameters
     exact = plant_motion(problem) if motion == "closed-form" else None
     moments = {level: RunningMoments() for level in CONTROL_LEVELS}
@@ -107,7 +122,13 @@ def monte_carlo(problem, *, samples: int = DEFAULT_SAMPLES, seed=None,
     done = 0
     while done < samples:
         count = min(int(chunk), int(samples) - done)
-        parameters = problem.parameter_values(_draw(problem, count, rng))
+        if per_variable is None:
+            random = _draw(problem, count, rng)
+        else:
+            index = np.unravel_index(np.arange(done, done + count),
+                                     (per_variable.shape[0],) * per_variable.shape[1])
+            random = np.column_stack([per_variable[i, j] for j, i in enumerate(index)])
+        parameters = problem.parameter_values(random)
         if exact is None:
             loop = simulate(problem, parameters, controller, solver=solver)
             levels = loop.levels()
@@ -124,4 +145,6 @@ def monte_carlo(problem, *, samples: int = DEFAULT_SAMPLES, seed=None,
     wall = time.perf_counter() - start
     return moments_result(problem, moments, "monte-carlo", wall, samples=int(samples),
                           seed=seed, extra={"controller_model": setting, "motion": motion,
-                                            "nfev": nfev, "chunk": int(chunk)})
+                                            "nfev": nfev, "chunk": int(chunk), "grid": grid,
+                                            "samples_per_variable": None if per_variable is None
+                                            else int(per_variable.shape[0])})

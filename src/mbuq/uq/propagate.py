@@ -67,12 +67,17 @@ def propagate(problem, method: str | None = None, **options) -> PropagationResul
         Method options: ``order`` for the PCE methods (default: the file's,
         else 3); ``samples``, ``seed``, ``grid``, ``drop_failed`` for Monte
         Carlo; ``quadrature`` and ``nodes`` for NISP; ``oversampling`` and
-        ``seed`` for regression.
+        ``seed`` for regression. Control problems (``problem.is_control``) go to
+        :func:`mbuq.control.propagate`.
 
     Returns
     -------
     PropagationResult
     """
+    if getattr(problem, "is_control", False):  # [dynamics]: a computed-torque closed loop
+        from ..control import propagate as propagate_control
+
+        return propagate_control(problem, method, **options)
     method = method or problem.analysis.get("method") or DEFAULT_METHOD
     handler = METHODS.get(method)
     if handler is None:
