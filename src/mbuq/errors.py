@@ -47,3 +47,7 @@ class ConvergenceError(MbuqError, RuntimeError):
 
 class SingularConfigurationError(MbuqError, RuntimeError):
     """A constraint Jacobian is singular: the mechanism is at a singular configuration."""
+
+
+class StudyError(MbuqError, ValueError):
+    """A study or reproduction was given invalid orders, counts, method or reference."""
