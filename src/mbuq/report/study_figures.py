@@ -1,0 +1,269 @@
+"""Figures of a study (PNG, matplotlib with the Agg backend, imported lazily).
+
+One figure per level and kind, a row of panels per quantity, so the number of
+files stays small whatever the problem:
+
+- ``convergence_<level>.png``: relative error of mean and std against the PCE
+  order and against the Monte Carlo count (the thesis's log-error plots), with
+  the n^(-1/2) Monte Carlo rate and the reference's own error for scale;
+- ``values_<level>.png``: mean and std across methods (the thesis's Figures
+  3.4–3.25). For one configuration the values agree to many digits, so the
+  panels show each method's deviation from the reference (Monte Carlo with
+  its 95 % confidence interval) instead of bars of equal height; over a
+  motion they show the series over time;
+- ``error_time_<level>.png`` (over a motion): the error of every method over time;
+- ``accuracy_vs_time.png``: largest relative error against wall time for every
+  run (the figure the thesis lacks).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..studies.study import STATISTICS, error_series
+
+__all__ = ["study_figures", "pyplot"]
+
+_STAT_STYLE = {"mean": dict(marker="o", color="tab:blue"),
+               "std": dict(marker="s", color="tab:orange")}
+#: Panel height (in) per quantity row, and figure width (in).
+ROW_HEIGHT, WIDTH = 2.5, 10.0
+#: Errors below this are plotted at it (round-off; a log axis cannot show 0).
+ERROR_FLOOR = 1e-17
+
+
+def pyplot():
+    """matplotlib's pyplot on the Agg backend (no display needed)."""
+    try:
+        import matplotlib
+    except ImportError as exc:  # pragma: no cover - depends on the installation
+        raise ImportError("figures need matplotlib: pip install 'mbuq[plot]'") from exc
+    matplotlib.use("Agg", force=True)
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _label(name, unit):
+    return f"{name} [{unit}]" if unit else name
+
+
+def _colors(n, cmap):
+    plt = pyplot()
+    return [plt.get_cmap(cmap)(0.35 + 0.6 * i / max(1, n - 1)) for i in range(n)]
+
+
+def _floor(values):
+    return [max(v, ERROR_FLOOR) if v is not None else np.nan for v in values]
+
+
+def _figure(rows, cols, height=ROW_HEIGHT, width=WIDTH, sharey=False):
+    plt = pyplot()
+    fig, axes = plt.subplots(rows, cols, figsize=(width, 0.8 + height * rows),
+                             squeeze=False, layout="constrained", sharey=sharey)
+    return fig, axes
+
+
+def _save(fig, path):
+    plt = pyplot()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def _title(study, what):
+    return f"{study.problem}\n{what}"
+
+
+def convergence_figure(study, level, path):
+    names = study.levels[level]
+    pce, mc = study.pce_runs, study.mc_runs
+    cols = (1 if pce else 0) + (1 if mc else 0)
+    if not cols:
+        return None
+    # One y range per row, so PCE and Monte Carlo errors compare at a glance.
+    fig, axes = _figure(len(names), cols, sharey="row")
+    check = study.reference.check
+    for row, name in enumerate(names):
+        col = 0
+        panels = []
+        if pce:
+            panels.append(("pce", axes[row, col]))
+            col += 1
+        if mc:
+            panels.append(("mc", axes[row, col]))
+        for kind, ax in panels:
+            runs = pce if kind == "pce" else mc
+            x = [r.value for r in runs] if kind == "pce" else [r.result.samples for r in runs]
+            for stat in STATISTICS:
+                y = [r.errors[level][name][stat] for r in runs]
+                if all(v is None for v in y):
+                    continue
+                ax.plot(x, _floor(y), label=f"{stat}", **_STAT_STYLE[stat])
+            if kind == "mc" and len(x) > 1:
+                first = next((r.errors[level][name]["std"] for r in runs
+                              if r.errors[level][name]["std"] is not None), None)
+                if first is not None:
+                    # A grid of n values per variable converges like n^(-1/2), i.e.
+                    # runs^(-1/(2N)): the guide shows the rate the design can reach.
+                    xs = np.array([x[0], x[-1]], float)
+                    rate = 0.5 / study.n_random if study.grid else 0.5
+                    label = ("runs$^{-1/(2N)}$ = n$^{-1/2}$ rate" if study.grid
+                             else "runs$^{-1/2}$ rate")
+                    ax.plot(xs, first * (xs / xs[0]) ** -rate, ls="--", color="0.5",
+                            label=label)
+                ax.set_xscale("log")
+                ax.set_xlabel("Monte Carlo runs" + (" (grid)" if study.grid else ""))
+            else:
+                ax.set_xticks(x)
+                ax.set_xlabel(f"PCE order ({study.method})")
+            if check is not None and check > 0:
+                ax.axhline(check, ls=":", color="k", lw=1, label="reference's own error")
+            ax.set_yscale("log")
+            ax.set_ylabel(f"rel. error of {name} [–]")
+            ax.grid(True, which="major", alpha=0.3)
+    handles, labels = {}, []
+    for ax in axes.flat:
+        for h, lab in zip(*ax.get_legend_handles_labels()):
+            handles.setdefault(lab, h)
+    fig.legend(list(handles.values()), list(handles), loc="outside lower center",
+               ncol=len(handles), fontsize=9)
+    how = "max over time of |x − x_ref| / max |x_ref|" if study.timed else "|x − x_ref| / |x_ref|"
+    fig.suptitle(_title(study, f"{level} level: relative error ({how}) of mean and std"),
+                 fontsize=10)
+    return _save(fig, path)
+
+
+def _run_colors(study):
+    colors = {}
+    for runs, cmap in ((study.pce_runs, "Blues"), (study.mc_runs, "Oranges")):
+        for run, c in zip(runs, _colors(len(runs), cmap)):
+            colors[run.label] = c
+    return colors
+
+
+def values_figure(study, level, path):
+    names = study.levels[level]
+    fig, axes = _figure(len(names), 2)
+    ref = study.reference.result
+    colors = _run_colors(study)
+    for row, name in enumerate(names):
+        unit = study.units.get(level, {}).get(name, "")
+        for col, stat in enumerate(STATISTICS):
+            ax = axes[row, col]
+            r = np.asarray(getattr(ref[level, name], stat), float)
+            if study.timed:
+                ax.plot(study.time, r, color="0.2", lw=3, alpha=0.35, label="reference")
+                for run in study.runs:
+                    y = getattr(run.result[level, name], stat)
+                    ax.plot(study.time, y, color=colors[run.label], lw=1,
+                            ls="-" if run.kind == "pce" else "--", label=run.label)
+                ax.set_xlabel("time [s]")
+                ax.set_ylabel(_label(f"{stat} {name}", unit))
+            else:
+                x = np.arange(len(study.runs))
+                for i, run in enumerate(study.runs):
+                    q = run.result[level, name]
+                    d = float(getattr(q, stat)) - float(r)
+                    err = getattr(q, f"stderr_{stat}")
+                    yerr = None if err is None else 1.96 * float(err)
+                    ax.errorbar([i], [d], yerr=yerr, fmt="o" if run.kind == "pce" else "s",
+                                color=colors[run.label], capsize=3, label=run.label)
+                ax.axhline(0.0, color="0.2", lw=1)
+                ax.set_xticks(x, [run.label for run in study.runs], rotation=30, ha="right",
+                              fontsize=8)
+                ax.set_ylabel(_label(f"Δ {stat}", unit), fontsize=9)
+                ax.set_title(f"{stat} {name} − reference ({float(r):.6g} {unit})".replace(
+                    " )", ")"), fontsize=9)
+                ax.ticklabel_format(axis="y", style="sci", scilimits=(-2, 3))
+            ax.grid(True, alpha=0.3)
+    if study.timed:
+        handles, labels = axes[0, 0].get_legend_handles_labels()
+        fig.legend(handles, labels, loc="outside lower center", ncol=min(8, len(labels)),
+                   fontsize=8)
+        what = "mean and std over the motion, every method"
+    else:
+        what = ("deviation of mean and std from the reference, every method "
+                "(Monte Carlo: 95 % confidence interval)")
+    fig.suptitle(_title(study, f"{level} level: {what}"), fontsize=10)
+    return _save(fig, path)
+
+
+def error_time_figure(study, level, path):
+    names = study.levels[level]
+    fig, axes = _figure(len(names), 2)
+    ref = study.reference.result
+    colors = _run_colors(study)
+    for row, name in enumerate(names):
+        for col, stat in enumerate(STATISTICS):
+            ax = axes[row, col]
+            r = getattr(ref[level, name], stat)
+            if all(run.errors[level][name][stat] is None for run in study.runs):
+                # A mean identically zero has no relative error (the std cannot be: such
+                # quantities are left out of the study's levels).
+                ax.text(0.5, 0.5, f"{stat} {name}: reference is 0",
+                        transform=ax.transAxes, ha="center", va="center", fontsize=9)
+                ax.set_xlabel("time [s]")
+                continue
+            for run in study.runs:
+                e = error_series(getattr(run.result[level, name], stat), r)
+                ax.plot(study.time, np.maximum(e, ERROR_FLOOR), color=colors[run.label],
+                        lw=1, ls="-" if run.kind == "pce" else "--", label=run.label)
+            ax.set_yscale("log")
+            ax.set_xlabel("time [s]")
+            ax.set_ylabel(f"error of {stat} {name} [–]", fontsize=9)
+            ax.grid(True, alpha=0.3)
+    handles, labels = {}, []
+    for ax in axes.flat:
+        for h, lab in zip(*ax.get_legend_handles_labels()):
+            handles.setdefault(lab, h)
+    fig.legend(list(handles.values()), list(handles), loc="outside lower center",
+               ncol=min(8, len(handles)), fontsize=8)
+    fig.suptitle(_title(study, f"{level} level: |x(t) − x_ref(t)| / max |x_ref| over time"),
+                 fontsize=10)
+    return _save(fig, path)
+
+
+def accuracy_time_figure(study, path):
+    fig, axes = _figure(1, 2, height=3.6)
+    groups = [(study.pce_runs, f"PCE ({study.method})", "tab:blue", "o"),
+              (study.mc_runs, "Monte Carlo", "tab:orange", "s")]
+    for ax, stat in zip(axes[0], STATISTICS):
+        for runs, label, color, marker in groups:
+            pts = [(r.result.wall_time_s, r.max_error(stat), r.label) for r in runs
+                   if r.max_error(stat) is not None]
+            if not pts:
+                continue
+            t, e, labels = zip(*pts)
+            ax.plot(t, _floor(e), marker=marker, color=color, label=label)
+            for ti, ei, lab in zip(t, _floor(e), labels):
+                ax.annotate(lab.replace("order ", "P").replace("MC ", ""), (ti, ei),
+                            textcoords="offset points", xytext=(5, 4), fontsize=7, color=color)
+        ax.set_xscale("log")
+        ax.margins(x=0.12, y=0.1)  # room for the labels of the end points
+        ax.set_yscale("log")
+        ax.set_xlabel("wall time [s]")
+        ax.set_ylabel(f"largest rel. error of {stat} [–]")
+        ax.set_title(f"{stat}: worst quantity and level", fontsize=9)
+        ax.grid(True, which="major", alpha=0.3)
+        ax.legend(fontsize=8, loc="best")
+    fig.suptitle(_title(study, "accuracy against computation time (lower left is better)"),
+                 fontsize=10)
+    return _save(fig, path)
+
+
+def study_figures(study, directory) -> list:
+    """Write every figure of ``study`` into ``directory``; return the paths."""
+    from pathlib import Path
+
+    directory = Path(directory)
+    paths = []
+    for level in study.levels:
+        p = convergence_figure(study, level, directory / f"convergence_{level}.png")
+        if p is not None:
+            paths.append(p)
+        paths.append(values_figure(study, level, directory / f"values_{level}.png"))
+        if study.timed:
+            paths.append(error_time_figure(study, level, directory / f"error_time_{level}.png"))
+    paths.append(accuracy_time_figure(study, directory / "accuracy_vs_time.png"))
+    return paths
