@@ -141,8 +141,9 @@ def test_grid_count_is_n_to_the_number_of_variables():
     assert result.to_dict()["samples"] == 625
 
 
-def test_statistics_do_not_depend_on_the_chunk_size(fourbar_1d):
-    results = [monte_carlo(fourbar_1d, samples=5000, seed=3, chunk=c) for c in (5000, 1024, 333)]
+def test_statistics_do_not_depend_on_the_chunk_size_or_workers(fourbar_1d):
+    results = [monte_carlo(fourbar_1d, samples=5000, seed=3, chunk=c, workers=w)
+               for c, w in ((5000, 1), (1024, 1), (333, 1), (333, 3))]
     for level in LEVELS:
         for name in results[0].results[level]:
             first = results[0][level, name]

@@ -33,8 +33,11 @@ result's ``failed`` / ``dropped``.
 
 from __future__ import annotations
 
+import os
 import sys
 import time as _time
+from collections import deque
+from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 
@@ -55,6 +58,9 @@ DEFAULT_SAMPLES = 10_000
 CHUNK = 2**14
 #: Bound on samples × time steps per chunk, so a long motion keeps chunks small.
 CHUNK_POINTS = 2**16
+#: Most threads used by default: numpy's loops release the GIL, so chunks solved in
+#: parallel scale with the cores until memory bandwidth and Python overhead take over.
+MAX_WORKERS = 4
 #: Failing samples whose values the error message lists.
 SHOWN_FAILURES = 3
 
@@ -186,8 +192,56 @@ def _failure_error(problem, x_cols, status, failed, done, times):
     return ConvergenceError(message)
 
 
+def _workers(workers, n_chunks: int) -> int:
+    if workers is None:
+        workers = min(MAX_WORKERS, os.cpu_count() or 1)
+    elif isinstance(workers, bool) or not isinstance(workers, (int, np.integer)) or workers < 1:
+        raise ValueError(f"workers must be a positive integer, got {workers!r}")
+    return max(1, min(int(workers), n_chunks))
+
+
+class _ChunkJob:
+    """Solve one chunk and reduce it to moments: ``(moments, reasons, error, end)``.
+
+    ``reasons`` counts the failed samples by the status of their first failing time
+    step; ``error`` is the exception to raise (failures without ``drop_failed``).
+    """
+
+    def __init__(self, problem, solver, quantities, times, drop_failed):
+        self.problem, self.solver, self.quantities = problem, solver, quantities
+        self.times, self.drop_failed = times, drop_failed
+
+    def __call__(self, x_cols, end):
+        size = len(x_cols[0])
+        columns = self.problem.kernels.parameters.function(*x_cols)
+        q, qd, qdd, z, zd, zdd, status, _ = self.solver.solve_columns(columns, size, self.times)
+        # (n_quantities, n_t, size): the sample axis last, contiguous for the reductions.
+        index = self.quantities.coordinate_index
+        levels = {"position": np.concatenate([q[index], z]),
+                  "velocity": np.concatenate([qd[index], zd]),
+                  "acceleration": np.concatenate([qdd[index], zdd])}
+        reasons = {}
+        bad = np.any(status != Status.OK, axis=0)
+        if np.any(bad):
+            status = status.T  # (size, n_t)
+            if not self.drop_failed:
+                error = _failure_error(self.problem, x_cols, status, bad, end, self.times)
+                return None, reasons, error, end
+            rows = status[bad]
+            first = rows[np.arange(rows.shape[0]), np.argmax(rows != Status.OK, axis=1)]
+            for c in np.unique(first):
+                reasons[Status(int(c)).name] = int(np.sum(first == c))
+            levels = {level: values[..., ~bad] for level, values in levels.items()}
+        moments = {}
+        for level, values in levels.items():
+            if self.times is None:
+                values = values[:, 0]
+            moments[level] = RunningMoments.of(values, axis=-1)
+        return moments, reasons, None, end
+
+
 def monte_carlo(problem, *, samples=None, seed=None, grid=None, drop_failed=None,
-                chunk=None, progress=None, order=None) -> PropagationResult:
+                chunk=None, workers=None, progress=None, order=None) -> PropagationResult:
     """Monte Carlo propagation of the problem's random variables to its kinematics.
 
     Parameters
@@ -208,6 +262,10 @@ def monte_carlo(problem, *, samples=None, seed=None, grid=None, drop_failed=None
     chunk : int, optional
         Samples per chunk (default: :func:`chunk_size`, at most 2**14, fewer
         over a long motion). Only speed and memory depend on it.
+    workers : int, optional
+        Threads solving chunks concurrently (default: the CPU count, at most
+        :data:`MAX_WORKERS`). The chunks are merged in order, so the result does
+        not depend on it.
     progress : bool, optional
         Show a progress bar on stderr; default: when stderr is a terminal.
     order : ignored
@@ -254,38 +312,46 @@ def monte_carlo(problem, *, samples=None, seed=None, grid=None, drop_failed=None
     sampler = _Sampler(problem, n, seed, grid)
     total = sampler.total
     bar = _Progress(total, sys.stderr.isatty() if progress is None else bool(progress))
+    # Chunks are solved by a small thread pool (numpy releases the GIL inside its loops)
+    # but merged strictly in chunk order, so the result does not depend on the workers.
+    job = _ChunkJob(problem, solver, quantities, times, drop_failed)
     moments = {level: RunningMoments() for level in LEVELS}
     failed = 0
     reasons: dict = {}
+
+    def consume(outcome):
+        nonlocal failed
+        chunk_moments, chunk_reasons, error, end = outcome
+        if error is not None:
+            raise error
+        for name, count in chunk_reasons.items():
+            reasons[name] = reasons.get(name, 0) + count
+            failed += count
+        for level in LEVELS:
+            moments[level] = moments[level].merge(chunk_moments[level])
+        bar.update(end)
+
+    starts = range(0, total, chunk)
+    workers = _workers(workers, len(starts))
     try:
-        for begin in range(0, total, chunk):
-            end = min(total, begin + chunk)
-            size = end - begin
-            x_cols = sampler.take(begin, end)
-            columns = problem.kernels.parameters.function(*x_cols)
-            q, qd, qdd, z, zd, zdd, status, _ = solver.solve_columns(columns, size, times)
-            # (n_quantities, n_t, size): the sample axis last, contiguous for the reductions.
-            index = quantities.coordinate_index
-            levels = {"position": np.concatenate([q[index], z]),
-                      "velocity": np.concatenate([qd[index], zd]),
-                      "acceleration": np.concatenate([qdd[index], zdd])}
-            bad = np.any(status != Status.OK, axis=0)
-            if np.any(bad):
-                status = status.T  # (size, n_t)
-                if not drop_failed:
-                    raise _failure_error(problem, x_cols, status, bad, end, times)
-                failed += int(np.count_nonzero(bad))
-                rows = status[bad]
-                first = rows[np.arange(rows.shape[0]), np.argmax(rows != Status.OK, axis=1)]
-                for c in np.unique(first):
-                    name = Status(int(c)).name
-                    reasons[name] = reasons.get(name, 0) + int(np.sum(first == c))
-                levels = {level: values[..., ~bad] for level, values in levels.items()}
-            for level, values in levels.items():
-                if times is None:
-                    values = values[:, 0]
-                moments[level] = moments[level].merge(RunningMoments.of(values, axis=-1))
-            bar.update(end)
+        if workers == 1:
+            for begin in starts:
+                end = min(total, begin + chunk)
+                consume(job(sampler.take(begin, end), end))
+        else:
+            with ThreadPoolExecutor(max_workers=workers) as pool:
+                queue = deque()
+                try:
+                    for begin in starts:
+                        end = min(total, begin + chunk)
+                        queue.append(pool.submit(job, sampler.take(begin, end), end))
+                        while len(queue) > 2 * workers:
+                            consume(queue.popleft().result())
+                    while queue:
+                        consume(queue.popleft().result())
+                finally:
+                    for future in queue:
+                        future.cancel()
     finally:
         bar.close()
     if failed == total:
