@@ -201,7 +201,79 @@ def _write_atomically(path: str, text: str) -> None:
         raise
 
 
-_COMMANDS = [_add_demo, _add_check, _add_run]
+def _add_study(sub) -> None:
+    p = sub.add_parser(
+        "study",
+        help="convergence and efficiency study: every PCE order and MC count on one problem",
+        description="Run the PCE method at every order and Monte Carlo at every count, compute "
+        "relative errors of mean and std of every quantity at every level against a reference, "
+        "and write study.json, tables (Markdown, CSV) and PNG figures to --out.",
+    )
+    p.add_argument("file", help="TOML problem file (format: docs/problem-files.md)")
+    p.add_argument("--orders", default="1,2,3,4", help="PCE orders, comma-separated (default 1,2,3,4)")
+    p.add_argument("--samples", default="1e4,1e5,1e6",
+                   help="Monte Carlo counts, comma-separated, e.g. 1e4,1e5 (per variable with "
+                   "--grid); 'none' for no Monte Carlo (default 1e4,1e5,1e6)")
+    p.add_argument("--grid", action="store_true",
+                   help="the thesis's design: n values per variable, all n^N combinations")
+    p.add_argument("--method", default="galerkin",
+                   help="PCE method: galerkin, projected-newton, nisp, regression (default galerkin)")
+    p.add_argument("--reference", default="exact",
+                   help="'exact' (high-order tensor Gauss NISP) or METHOD:ARG, e.g. "
+                   "monte-carlo:1e7 or nisp:12 (default exact)")
+    p.add_argument("--seed", type=int, default=2016, help="base Monte Carlo seed (default 2016)")
+    p.add_argument("--out", default="out/study", help="output directory (default out/study)")
+    p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
+    p.set_defaults(handler=_cmd_study)
+
+
+def _cmd_study(args) -> int:
+    from .io import load
+    from .report.study_output import headline_table, write_study
+    from .studies.study import run_study
+
+    problem = load(args.file)
+    study = run_study(problem, args.orders, args.samples, method=args.method, grid=args.grid,
+                      reference=args.reference, seed=args.seed,
+                      progress=sys.stderr.isatty(), log=lambda line: print(line, file=sys.stderr))
+    written = write_study(study, args.out, figures=not args.no_figures)
+    print(f"{study.problem}\nreference: {study.reference.description}\n")
+    print(headline_table(study))
+    print(f"wrote {written['json']}, {written['tables']}, {len(written['csv'])} CSV tables, "
+          f"{len(written['figures'])} figures")
+    return EXIT_OK
+
+
+def _add_reproduce(sub) -> None:
+    p = sub.add_parser(
+        "reproduce",
+        help="every study of the thesis into one report.md with figures",
+        description="The thesis's studies (four-bar with 1 and 2 random lengths, SCARA "
+        "kinematics with 4, SCARA computed torque control), their tables and figures, and a "
+        "comparison with the thesis's reported times, in --out/report.md.",
+    )
+    p.add_argument("--out", default="out/reproduce", help="output directory (default out/reproduce)")
+    p.add_argument("--quick", action="store_true",
+                   help="smaller Monte Carlo counts (about a minute on 2 cores)")
+    p.add_argument("--smoke", action="store_true", help=argparse.SUPPRESS)  # the tests' tiny run
+    p.add_argument("--examples", default=None,
+                   help="directory of the problem files (default ./examples)")
+    p.set_defaults(handler=_cmd_reproduce)
+
+
+def _cmd_reproduce(args) -> int:
+    from .studies.reproduce import reproduce
+
+    mode = "smoke" if args.smoke else "quick" if args.quick else "full"
+    done = reproduce(args.out, mode, examples=args.examples,
+                     log=lambda line: print(line, file=sys.stderr))
+    print(f"wrote {done['report']} ({len(done['studies'])} studies"
+          + (f", skipped: {', '.join(done['skipped'])}" if done["skipped"] else "")
+          + f") in {done['time_s']:.1f} s")
+    return EXIT_OK
+
+
+_COMMANDS = [_add_demo, _add_check, _add_run, _add_study, _add_reproduce]
 
 
 def build_parser() -> argparse.ArgumentParser:

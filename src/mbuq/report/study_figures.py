@@ -21,6 +21,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..studies.study import STATISTICS, error_series
+from ..studies.units import display_name
 
 __all__ = ["study_figures", "pyplot"]
 
@@ -120,7 +121,7 @@ def convergence_figure(study, level, path):
             if check is not None and check > 0:
                 ax.axhline(check, ls=":", color="k", lw=1, label="reference's own error")
             ax.set_yscale("log")
-            ax.set_ylabel(f"rel. error of {name} [–]")
+            ax.set_ylabel(f"rel. error of {display_name(level, name)} [–]")
             ax.grid(True, which="major", alpha=0.3)
     handles, labels = {}, []
     for ax in axes.flat:
@@ -159,7 +160,7 @@ def values_figure(study, level, path):
                     ax.plot(study.time, y, color=colors[run.label], lw=1,
                             ls="-" if run.kind == "pce" else "--", label=run.label)
                 ax.set_xlabel("time [s]")
-                ax.set_ylabel(_label(f"{stat} {name}", unit))
+                ax.set_ylabel(_label(f"{stat} {display_name(level, name)}", unit))
             else:
                 x = np.arange(len(study.runs))
                 for i, run in enumerate(study.runs):
@@ -173,7 +174,7 @@ def values_figure(study, level, path):
                 ax.set_xticks(x, [run.label for run in study.runs], rotation=30, ha="right",
                               fontsize=8)
                 ax.set_ylabel(_label(f"Δ {stat}", unit), fontsize=9)
-                ax.set_title(f"{stat} {name} − reference ({float(r):.6g} {unit})".replace(
+                ax.set_title(f"{stat} {display_name(level, name)} − reference ({float(r):.6g} {unit})".replace(
                     " )", ")"), fontsize=9)
                 ax.ticklabel_format(axis="y", style="sci", scilimits=(-2, 3))
             ax.grid(True, alpha=0.3)
@@ -211,7 +212,7 @@ def error_time_figure(study, level, path):
                         lw=1, ls="-" if run.kind == "pce" else "--", label=run.label)
             ax.set_yscale("log")
             ax.set_xlabel("time [s]")
-            ax.set_ylabel(f"error of {stat} {name} [–]", fontsize=9)
+            ax.set_ylabel(f"error of {stat} {display_name(level, name)} [–]", fontsize=9)
             ax.grid(True, alpha=0.3)
     handles, labels = {}, []
     for ax in axes.flat:
@@ -252,16 +253,24 @@ def accuracy_time_figure(study, path):
     return _save(fig, path)
 
 
-def study_figures(study, directory) -> list:
-    """Write every figure of ``study`` into ``directory``; return the paths."""
+def study_figures(study, directory, summary=False) -> list:
+    """Write every figure of ``study`` into ``directory``; return the paths.
+
+    With ``summary``, only the first level's convergence figure and the
+    accuracy-vs-time figure (the test suite's quick variant).
+    """
     from pathlib import Path
 
     directory = Path(directory)
     paths = []
-    for level in study.levels:
+    for i, level in enumerate(study.levels):
+        if summary and i > 0:
+            break
         p = convergence_figure(study, level, directory / f"convergence_{level}.png")
         if p is not None:
             paths.append(p)
+        if summary:
+            continue
         paths.append(values_figure(study, level, directory / f"values_{level}.png"))
         if study.timed:
             paths.append(error_time_figure(study, level, directory / f"error_time_{level}.png"))

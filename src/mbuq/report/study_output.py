@@ -17,8 +17,9 @@ def write_study(study, directory, figures: bool = True) -> dict:
     ----------
     study : mbuq.studies.study.StudyResult
     directory : str or Path
-    figures : bool
-        Also write the PNG figures (needs matplotlib).
+    figures : bool or "summary"
+        Also write the PNG figures (needs matplotlib); ``"summary"``: only the
+        accuracy-vs-time figure and the first level's convergence figure.
 
     Returns
     -------
@@ -45,7 +46,7 @@ def write_study(study, directory, figures: bool = True) -> dict:
     if figures:
         from .study_figures import study_figures
 
-        out["figures"] = study_figures(study, directory)
+        out["figures"] = study_figures(study, directory, summary=figures == "summary")
     return out
 
 

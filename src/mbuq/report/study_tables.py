@@ -20,6 +20,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..studies.units import display_name
+
 __all__ = ["Table", "study_tables", "fmt", "fmt_error", "fmt_time"]
 
 
@@ -110,7 +112,8 @@ def values_table(study, level) -> Table:
         unit = study.units.get(level, {}).get(name, "")
         peaks[name] = _peak_index(study, level, name)
         at = "" if peaks[name] is None else f" at t={study.time[peaks[name]]:.3g} s"
-        headers += [_with_unit(f"mean {name}{at}", unit), _with_unit(f"std {name}{at}", unit)]
+        shown = display_name(level, name)
+        headers += [_with_unit(f"mean {shown}{at}", unit), _with_unit(f"std {shown}{at}", unit)]
     rows = []
     for label, result in [("reference", study.reference.result)] + [
             (run.label, run.result) for run in study.runs]:
@@ -135,7 +138,8 @@ def errors_table(study, level) -> Table:
     names = study.levels[level]
     headers = ["method"]
     for name in names:
-        headers += [f"rel. error mean {name}", f"rel. error std {name}"]
+        shown = display_name(level, name)
+        headers += [f"rel. error mean {shown}", f"rel. error std {shown}"]
     rows = []
     for run in study.runs:
         row = [run.label]

@@ -32,6 +32,8 @@ from .study import run_study
 __all__ = ["StudyPlan", "PLANS", "THESIS_TIMES", "reproduce", "find_examples", "MODES"]
 
 MODES = ("full", "quick", "smoke")
+#: Bound on the exact reference's solves in smoke mode (the tests' run).
+SMOKE_NODES = 700
 
 
 @dataclass(frozen=True)
@@ -53,6 +55,8 @@ class StudyPlan:
         Skipped, with the reason in the report, when missing or failing.
     levels : tuple of str or None
         Levels studied (None: every level with a random quantity).
+    exact_max_nodes : int or None
+        Bound on the exact reference's solves (None: the default).
     """
 
     key: str
@@ -63,6 +67,7 @@ class StudyPlan:
     grid: bool
     optional: bool = False
     levels: tuple | None = None
+    exact_max_nodes: int | None = None
 
 
 PLANS = (
@@ -78,7 +83,10 @@ PLANS = (
     StudyPlan("scara_ctc", "scara_ctc.toml",
               "SCARA computed torque control, random driving forces over the trajectory",
               (1, 2, 3), {"full": (10**3, 10**4, 10**5), "quick": (100, 1000),
-                          "smoke": (10, 100)}, False, optional=True, levels=("force",)),
+                          "smoke": (10, 100)}, False, optional=True, levels=("force",),
+              # The forces are low-degree polynomials in lengths and masses, and every
+              # node is a closed-loop simulation: 6^4 nodes (order 5) are exact here.
+              exact_max_nodes=1300),
 )
 
 #: The times the thesis reports (SEED-NOTES §4; MATLAB on 2016 hardware), seconds.
@@ -152,9 +160,16 @@ def reproduce(out, mode="quick", examples=None, figures=True, log=print, plans=P
         log(f"{plan.key}: {plan.title}")
         try:
             problem = load(path)
+            extra = {} if plan.exact_max_nodes is None else {
+                "exact_max_nodes": plan.exact_max_nodes}
+            if mode == "smoke":  # the tests' run: small references, summary figures only
+                extra["exact_max_nodes"] = min(extra.get("exact_max_nodes", SMOKE_NODES),
+                                               SMOKE_NODES)
             study = run_study(problem, plan.orders, plan.samples[mode], grid=plan.grid,
-                              levels=plan.levels, log=lambda line: log(f"  {line}"))
-            outputs[plan.key] = write_study(study, out / plan.key, figures=figures)
+                              levels=plan.levels, log=lambda line: log(f"  {line}"), **extra)
+            outputs[plan.key] = write_study(
+                study, out / plan.key,
+                figures=("summary" if mode == "smoke" else True) if figures else False)
         except Exception as exc:  # noqa: BLE001 - only the optional study may fail
             if not plan.optional:
                 raise

@@ -201,6 +201,17 @@ def write_report(out, mode, studies, skipped, plans, elapsed, machine) -> Path:
                 f"{', '.join(names)} at {lv} level" for lv, names in fixed.items()) + ".", ""]
         if plan.levels is not None:
             lines += [f"Levels studied: {', '.join(plan.levels)}.", ""]
+            others = [(lv, q) for lv, qs in study.reference.result.results.items()
+                      if lv not in plan.levels for q in qs.values()]
+            if others:
+                import numpy as np
+
+                worst = max(float(np.max(np.abs(q.std))) for _, q in others)
+                lines += [f"The other levels ({', '.join(sorted({lv for lv, _ in others}))}) "
+                          f"are deterministic: their largest std in the reference is "
+                          f"{worst:.2g} (rad, m or their rates), round-off and solver "
+                          "tolerance, as the thesis's analysis predicts when the controller "
+                          "uses the plant's model.", ""]
         lines += [headline_table(study), "",
                   f"![accuracy against wall time]({plan.key}/accuracy_vs_time.png)", ""]
         first = next(iter(study.levels))

@@ -125,19 +125,22 @@ def _check_method(method):
                          f"{list(PCE_METHODS)}, got {method!r}")
 
 
-def exact_reference_settings(n_random: int, max_order: int) -> tuple[int, int]:
+def exact_reference_settings(n_random: int, max_order: int,
+                             max_nodes: int = EXACT_MAX_NODES) -> tuple[int, int]:
     """``(order, nodes per variable)`` of the exact reference: a tensor Gauss NISP run.
 
     The order is ``max_order + EXACT_ORDER_MARGIN``; the nodes are
-    ``order + 1 + EXACT_NODE_MARGIN``, reduced while the grid would exceed
-    :data:`EXACT_MAX_NODES` solves but never below ``order + 1`` (the
-    classical minimum).
+    ``order + 1 + EXACT_NODE_MARGIN``. While the grid would exceed
+    ``max_nodes`` deterministic solves the nodes are reduced, and the order
+    with them (never fewer than ``order + 1`` nodes, the classical minimum),
+    but not below ``max_order + 2`` nodes, so the reference's order always
+    exceeds every studied order.
     """
     order = max_order + EXACT_ORDER_MARGIN
     nodes = order + 1 + EXACT_NODE_MARGIN
-    while nodes > order + 1 and nodes ** n_random > EXACT_MAX_NODES:
+    while nodes > max_order + 2 and nodes ** n_random > max_nodes:
         nodes -= 1
-    return order, nodes
+    return min(order, nodes - 1), nodes
 
 
 # ---------------------------------------------------------------- errors
@@ -377,11 +380,11 @@ def _timed_pce(problem, method, order):
     return best
 
 
-def _reference(problem, spec, max_order, grid, seed, progress):
+def _reference(problem, spec, max_order, grid, seed, progress, max_nodes=EXACT_MAX_NODES):
     kind, arg = parse_reference(spec) if isinstance(spec, str) else spec
     n_random = len(problem.random_variables)
     if kind == "exact":
-        order, nodes = exact_reference_settings(n_random, max_order)
+        order, nodes = exact_reference_settings(n_random, max_order, max_nodes)
         result = _propagate(problem, "nisp", order=order, nodes=nodes)
         check_order, check_nodes = order - 2, nodes - 2
         check = _propagate(problem, "nisp", order=check_order, nodes=check_nodes)
@@ -427,7 +430,8 @@ def _errors(result, reference, levels) -> dict:
 
 
 def run_study(problem, orders, samples, method="galerkin", grid=False, reference="exact",
-              seed=2016, progress=False, log=None, levels=None) -> StudyResult:
+              seed=2016, progress=False, log=None, levels=None,
+              exact_max_nodes=EXACT_MAX_NODES) -> StudyResult:
     """Run every PCE order and every Monte Carlo count of a study.
 
     Parameters
@@ -456,6 +460,9 @@ def run_study(problem, orders, samples, method="galerkin", grid=False, reference
         Called with one line of text per finished run.
     levels : sequence of str, optional
         Study only these levels (default: every level with a random quantity).
+    exact_max_nodes : int
+        Bound on the exact reference's deterministic solves (a closed-loop
+        simulation costs far more than a kinematic solve).
 
     Returns
     -------
@@ -479,7 +486,8 @@ def run_study(problem, orders, samples, method="galerkin", grid=False, reference
     if n_random == 0:
         raise StudyError(f"problem {problem.name!r} has no random variables: nothing to study")
 
-    ref = _reference(problem, ref_spec, max(orders), grid, int(seed), progress)
+    ref = _reference(problem, ref_spec, max(orders), grid, int(seed), progress,
+                     int(exact_max_nodes))
     ref.spec = str(reference)
     log(f"reference: {ref.description} ({ref.result.wall_time_s:.3g} s)")
     levels, deterministic = _random_quantities(ref.result)

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import re
 
-__all__ = ["quantity_units", "base_units", "LEVEL_SUFFIX"]
+__all__ = ["quantity_units", "base_units", "display_name", "LEVEL_SUFFIX"]
 
 _ANGLE_NAME = re.compile(r"^(theta|phi|psi|alpha|beta|gamma|q_?ang)", re.IGNORECASE)
 
@@ -63,3 +63,8 @@ def quantity_units(problem, levels) -> dict:
                 unit = ""
             out[level][name] = unit
     return out
+
+
+def display_name(level, name) -> str:
+    """How a quantity is named in labels: a driving force is ``f_<coordinate>``."""
+    return f"f_{name}" if level == "force" else name
