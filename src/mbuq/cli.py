@@ -123,6 +123,9 @@ def _add_run(sub) -> None:
                    help="write the result as JSON to PATH, or to stdout with '-' (no table)")
     p.add_argument("--quiet", action="store_true",
                    help="no table and no progress bar")
+    p.add_argument("--report", metavar="DIR",
+                   help="control problems: write figures (trajectories, force and tracking-error "
+                   "bands) into DIR")
     p.set_defaults(handler=_cmd_run)
 
 
@@ -179,6 +182,15 @@ def _cmd_run(args) -> int:
             _write_atomically(args.json, document + "\n")
         if not args.quiet:
             print(format_result(result))
+    if args.report is not None:
+        if problem.is_control:
+            from .report.control import plot_control
+
+            for path in plot_control(result, args.report, problem):
+                print(f"mbuq: wrote {path}", file=sys.stderr)
+        else:
+            print("mbuq: note: --report writes figures for control problems; for kinematics "
+                  "see 'mbuq study'", file=sys.stderr)
     return EXIT_OK
 
 

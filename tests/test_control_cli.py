@@ -1,0 +1,62 @@
+"""mbuq run on control problems: JSON shape, methods, figures."""
+
+import json
+
+import pytest
+
+from mbuq.cli import main
+from mbuq.report.control import coordinate_units
+
+SCARA = "examples/scara_ctc.toml"
+
+
+def run_json(capsys, *argv):
+    assert main(["run", *argv, "--json", "-"]) == 0
+    return json.loads(capsys.readouterr().out)
+
+
+def test_run_json_has_time_and_control_levels(capsys):
+    doc = run_json(capsys, SCARA)
+    assert doc["method"] == "galerkin" and doc["order"] == 3 and doc["terms"] == 35
+    assert len(doc["time"]) == 201 and doc["time"][-1] == 2.0
+    assert doc["random_variables"] == ["a1", "a2", "m2", "mp"]
+    assert list(doc["results"]) == ["position", "velocity", "error", "force"]
+    for level in doc["results"].values():
+        assert list(level) == ["theta1", "theta2", "d3", "theta4"]
+        for quantity in level.values():
+            assert len(quantity["mean"]) == len(quantity["std"]) == 201
+            assert len(quantity["coefficients"]) == 201 and len(quantity["coefficients"][0]) == 35
+    assert max(doc["results"]["position"]["theta1"]["std"]) == 0.0
+    assert min(doc["results"]["force"]["d3"]["std"]) > 1.0  # payload ±0.5 kg under gravity
+    assert doc["extra"]["controller_model"] == "plant"
+
+
+def test_run_monte_carlo_and_nisp(capsys):
+    doc = run_json(capsys, SCARA, "--method", "monte-carlo", "--samples", "200", "--seed", "3")
+    assert doc["samples"] == 200 and doc["seed"] == 3
+    assert "stderr_std" in doc["results"]["force"]["theta1"]
+    doc = run_json(capsys, SCARA, "--method", "nisp", "--order", "1")
+    assert doc["nodes"] == 3**4 and doc["terms"] == 5
+
+
+def test_run_table_and_report(tmp_path, capsys):
+    assert main(["run", "examples/two_link_ctc.toml", "--order", "2",
+                 "--report", str(tmp_path / "figs")]) == 0
+    captured = capsys.readouterr()
+    assert "force" in captured.out and "theta2" in captured.out
+    for name in ("trajectories.png", "forces.png", "tracking_error.png"):
+        path = tmp_path / "figs" / name
+        assert path.stat().st_size > 10_000
+        assert f"wrote {path}" in captured.err
+
+
+def test_run_refuses_kinematic_only_methods(capsys):
+    assert main(["run", SCARA, "--method", "projected-newton"]) == 2
+    assert "for a control problem; expected one of ['galerkin', 'monte-carlo', 'nisp']" in \
+        capsys.readouterr().err
+
+
+@pytest.mark.parametrize("name, unit", [("theta1", "rad"), ("d3", "m"), ("x", "m"),
+                                        ("phi", "rad"), ("delta", "rad")])
+def test_units_by_joint_name(name, unit):
+    assert coordinate_units([name])[name] == unit
