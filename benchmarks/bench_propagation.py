@@ -16,6 +16,9 @@ on the same machine:
 - *general solver*: the same Monte Carlo loop on ``mbuq.kinematics.solve`` (active-set
   Newton, per-matrix kernels), the path the lean solver replaced for sampling.
 
+mbuq's row is given single-threaded (the default) and with ``workers`` = the CPU count;
+the baselines are single-threaded numpy.
+
 The issue's target: >= 1e6 samples/s for the four-bar, all levels, on a 2-core machine.
 PCE timings (galerkin, projected Newton, NISP, regression) are printed by
 benchmarks/bench_pce_kinematics.py.
@@ -23,6 +26,7 @@ benchmarks/bench_pce_kinematics.py.
 
 from __future__ import annotations
 
+import os
 import sys
 import time
 from pathlib import Path
@@ -33,6 +37,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "tests"))  # the closed-form reference of the tests
 
 import mbuq  # noqa: E402
+from mbuq.kinematics.memory import keep_heap_pad  # noqa: E402
 from mbuq.uq.monte_carlo import CHUNK, monte_carlo  # noqa: E402
 from mbuq.uq.quantities import QuantitySet  # noqa: E402
 from mbuq.uq.statistics import RunningMoments  # noqa: E402
@@ -85,26 +90,37 @@ def main(quick: bool = False) -> None:
     print(f"Monte Carlo throughput, four-bar (1 random length), all levels, n = {n}\n")
     problem = mbuq.load(ROOT / "examples" / "fourbar_1d.toml")
     monte_carlo(problem, samples=1000, seed=0)  # kernels generated outside the timing
+    # monte_carlo sets glibc's heap pad (mbuq.kinematics.memory); the baselines run in
+    # the same process after it, so every row is measured with the same allocator.
+    print(f"glibc heap pad in effect: {keep_heap_pad()}\n")
     rows = []
-    t_mc = best_of(lambda: monte_carlo(problem, samples=n, seed=0, progress=False))
-    rows.append(("mbuq monte_carlo (general path)", t_mc))
+    workers = os.cpu_count() or 1
+    t_one = best_of(lambda: monte_carlo(problem, samples=n, seed=0, progress=False))
+    rows.append(("mbuq monte_carlo, general path, 1 thread (default)", t_one))
+    t_mc = best_of(lambda: monte_carlo(problem, samples=n, seed=0, workers=workers,
+                                       progress=False))
+    rows.append((f"mbuq monte_carlo, general path, workers={workers}", t_mc))
     t_closed = best_of(lambda: closed_form_mc(n))
-    rows.append(("closed-form numpy MC loop", t_closed))
+    rows.append(("closed-form numpy MC loop, 1 thread", t_closed))
     L1 = np.random.default_rng(0).uniform(1.8, 2.2, CHUNK)
     t_eval = best_of(lambda: closed_form_quantities(L1), repeat=20) * n / CHUNK
     rows.append(("closed form only (no sampling, no moments)", t_eval))
     n_general = n // 8
     t_general = best_of(lambda: general_solver_mc(problem, n_general), repeat=1) * 8
-    rows.append(("MC loop on mbuq.kinematics.solve (scaled)", t_general))
+    rows.append(("MC loop on mbuq.kinematics.solve, 1 thread", t_general))
     width = max(len(label) for label, _ in rows)
     for label, seconds in rows:
         print(f"{label:<{width}}  {seconds:8.3f} s  {n / seconds:10.3g} samples/s")
     print()
-    rate = n / t_mc
-    print(f"closed-form MC / mbuq MC time:    {t_mc / t_closed:5.2f}x slower than hand-written")
-    print(f"closed form only / mbuq MC time:  {t_mc / t_eval:5.2f}x")
-    print(f"general solver / lean path:       {t_general / t_mc:5.2f}x faster")
-    print(f"target >= 1e6 samples/s: {'met' if rate >= 1e6 else 'MISSED'} ({rate:.3g}/s)")
+    rate = n / t_one
+    print("time ratios (> 1: mbuq slower)")
+    print(f"  mbuq 1 thread / closed-form MC loop:          {t_one / t_closed:6.2f}")
+    print(f"  mbuq workers={workers} / closed-form MC loop:        {t_mc / t_closed:6.2f}")
+    print(f"  mbuq 1 thread / closed form only:             {t_one / t_eval:6.2f}")
+    print(f"  MC on mbuq.kinematics.solve / mbuq 1 thread:  {t_general / t_one:6.2f}")
+    print(f"target >= 1e6 samples/s: {'met' if rate >= 1e6 else 'MISSED'} ({rate:.3g}/s on "
+          f"1 thread; {n / t_mc:.3g}/s with workers={workers}; other load on the machine "
+          "lowers both, threads most)")
 
     # A second random variable and a motion, for scale.
     two = mbuq.load(ROOT / "examples" / "fourbar_2d.toml")

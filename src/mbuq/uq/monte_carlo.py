@@ -33,7 +33,6 @@ result's ``failed`` / ``dropped``.
 
 from __future__ import annotations
 
-import os
 import sys
 import time as _time
 from collections import deque
@@ -44,6 +43,7 @@ import numpy as np
 from ..errors import AssemblyError, ConvergenceError, ProblemFileError, \
     SingularConfigurationError
 from ..kinematics.batch import BatchSolver
+from ..kinematics.memory import keep_heap_pad
 from ..kinematics.result import Status
 from .quantities import QuantitySet
 from .result import LEVELS, PropagationResult, QuantityResult
@@ -58,9 +58,6 @@ DEFAULT_SAMPLES = 10_000
 CHUNK = 2**14
 #: Bound on samples × time steps per chunk, so a long motion keeps chunks small.
 CHUNK_POINTS = 2**16
-#: Most threads used by default: numpy's loops release the GIL, so chunks solved in
-#: parallel scale with the cores until memory bandwidth and Python overhead take over.
-MAX_WORKERS = 4
 #: Failing samples whose values the error message lists.
 SHOWN_FAILURES = 3
 
@@ -193,9 +190,7 @@ def _failure_error(problem, x_cols, status, failed, done, times):
 
 
 def _workers(workers, n_chunks: int) -> int:
-    if workers is None:
-        workers = min(MAX_WORKERS, os.cpu_count() or 1)
-    elif isinstance(workers, bool) or not isinstance(workers, (int, np.integer)) or workers < 1:
+    if isinstance(workers, bool) or not isinstance(workers, (int, np.integer)) or workers < 1:
         raise ValueError(f"workers must be a positive integer, got {workers!r}")
     return max(1, min(int(workers), n_chunks))
 
@@ -241,7 +236,7 @@ class _ChunkJob:
 
 
 def monte_carlo(problem, *, samples=None, seed=None, grid=None, drop_failed=None,
-                chunk=None, workers=None, progress=None, order=None) -> PropagationResult:
+                chunk=None, workers=1, progress=None, order=None) -> PropagationResult:
     """Monte Carlo propagation of the problem's random variables to its kinematics.
 
     Parameters
@@ -263,9 +258,10 @@ def monte_carlo(problem, *, samples=None, seed=None, grid=None, drop_failed=None
         Samples per chunk (default: :func:`chunk_size`, at most 2**14, fewer
         over a long motion). Only speed and memory depend on it.
     workers : int, optional
-        Threads solving chunks concurrently (default: the CPU count, at most
-        :data:`MAX_WORKERS`). The chunks are merged in order, so the result does
-        not depend on it.
+        Threads solving chunks concurrently (numpy releases the GIL inside its
+        loops). Default 1: more help only on otherwise idle cores (a descheduled
+        thread holding the GIL stalls the others). The chunks are merged in
+        order, so the result does not depend on it.
     progress : bool, optional
         Show a progress bar on stderr; default: when stderr is a terminal.
     order : ignored
@@ -306,14 +302,15 @@ def monte_carlo(problem, *, samples=None, seed=None, grid=None, drop_failed=None
     solver = BatchSolver(problem)
     generating = _time.perf_counter()
     _ = solver.staged, problem.kernels.parameters.function  # generated before the clock
+    keep_heap_pad()  # chunks reuse freed memory instead of page-faulting it back
     generated = _time.perf_counter() - generating
 
     start = _time.perf_counter()
     sampler = _Sampler(problem, n, seed, grid)
     total = sampler.total
     bar = _Progress(total, sys.stderr.isatty() if progress is None else bool(progress))
-    # Chunks are solved by a small thread pool (numpy releases the GIL inside its loops)
-    # but merged strictly in chunk order, so the result does not depend on the workers.
+    # With workers > 1 chunks are solved by a thread pool (numpy releases the GIL inside
+    # its loops) but merged strictly in chunk order: the result does not depend on it.
     job = _ChunkJob(problem, solver, quantities, times, drop_failed)
     moments = {level: RunningMoments() for level in LEVELS}
     failed = 0
