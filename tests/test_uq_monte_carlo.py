@@ -301,3 +301,11 @@ def test_dispatch_by_name_and_setup_time(fourbar_1d):
     direct = monte_carlo(fourbar_1d, samples=1000, seed=1)
     assert result["theta2"].mean == direct["theta2"].mean
     assert result.wall_time_s > 0 and result.setup_time_s >= 0
+
+
+def test_progress_bar_only_on_request_or_a_terminal(fourbar_1d, capsys):
+    monte_carlo(fourbar_1d, samples=3000, seed=1, chunk=1000, progress=True)
+    err = capsys.readouterr().err
+    assert err.startswith("\rmonte-carlo [") and "100.0%" in err and err.endswith("\n")
+    monte_carlo(fourbar_1d, samples=3000, seed=1, chunk=1000)  # stderr is not a terminal
+    assert capsys.readouterr().err == ""

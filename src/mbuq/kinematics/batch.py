@@ -114,6 +114,23 @@ class _Linear:
             return [x[:, i] for i in range(self.k)]
 
 
+def _newton_step(a, f, k: int, size: int, singular_tol: float):
+    """``Δu = -A⁻¹ f`` and the singular flags, for a row-major list ``a`` of k·k
+    components; 2×2 written out (the common planar loop: fewest temporaries)."""
+    if k != 2:
+        system = _Linear(a, k, size, singular_tol)
+        return system.solve([-x for x in f], size), system.singular
+    a00, a01, a10, a11 = a
+    f0, f1 = f
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        det = a00 * a11 - a01 * a10
+        inv = 1.0 / det
+        du = [(a01 * f1 - a11 * f0) * inv, (a10 * f0 - a00 * f1) * inv]
+        norms = (a00 * a00 + a01 * a01) * (a10 * a10 + a11 * a11)
+        singular = ~(det * det >= singular_tol**2 * norms)
+    return du, np.broadcast_to(singular, (size,))
+
+
 class BatchSolver:
     """The lean solver of one problem; build with ``BatchSolver(problem)`` (cheap once
     ``problem.kernels.staged`` exists) and call :meth:`solve_columns`.
@@ -257,12 +274,11 @@ class BatchSolver:
         it = 0
         for it in range(1, self.max_iter + 1):
             out = sk.newton(*u, *c, *base)
-            system = _Linear(out[n_c:], k, size, self.singular_tol)
-            du = system.solve([-f for f in out[:n_c]], size)
+            du, singular = _newton_step(out[n_c:], out[:n_c], k, size, self.singular_tol)
             u = [a + d for a, d in zip(u, du)]
             with np.errstate(invalid="ignore"):
                 converged = _max_abs(du) <= self.tol * np.maximum(1.0, _max_abs(u))
-            odd |= system.singular & pending
+            odd |= singular & pending
             pending &= ~converged
             previous, count = count, int(np.count_nonzero(pending & ~odd))
             stalled = stalled + 1 if count == previous else 0
