@@ -102,34 +102,50 @@ def smolyak_grid(distributions, level: int) -> Grid:
     level = int(level)
     if level < 0:
         raise ValueError(f"Smolyak level must be >= 0, got {level}")
-    top = level + d
+    rules = [[polynomials.gauss(f, i) for i in range(1, level + 2)] for f in families]
+    centre = np.array([r[0][0][0] for r in rules])  # the one-node rule of every variable
     chunks_nodes, chunks_weights = [], []
-    for total in range(max(d, top - d + 1), top + 1):
-        coefficient = (-1) ** (top - total) * comb(d - 1, top - total)
-        for index in _indices_with_sum(d, total):
-            nodes, weights = _tensor([polynomials.gauss(f, i) for f, i in zip(families, index)])
+    # Index vectors i = 1 + e with excess e >= 0, |e| <= level; only the few
+    # variables with e_j > 0 have more than one node, so each tensor rule is
+    # built over those alone and the other coordinates are the one-node centre.
+    for excess in range(max(0, level - d + 1), level + 1):
+        coefficient = (-1) ** (level - excess) * comb(d - 1, level - excess)
+        for active, extra in _sparse_compositions(excess, d):
+            sub = [rules[j][e] for j, e in zip(active, extra)]
+            sub_nodes, sub_weights = _tensor(sub) if sub else (np.zeros((1, 0)), np.ones(1))
+            nodes = np.broadcast_to(centre, (sub_nodes.shape[0], d)).copy()
+            nodes[:, list(active)] = sub_nodes
             chunks_nodes.append(nodes)
-            chunks_weights.append(coefficient * weights)
+            chunks_weights.append(coefficient * sub_weights)
     nodes = np.concatenate(chunks_nodes)
     weights = np.concatenate(chunks_weights)
     # Symmetric rules share nodes (e.g. 0 for odd counts); merge them by
     # rounding to a grid far finer than any node spacing.
-    keys = np.round(nodes, 12)
-    unique, inverse = np.unique(keys, axis=0, return_inverse=True)
+    keys = np.ascontiguousarray(np.round(nodes, 12)) + 0.0  # + 0.0 turns -0.0 into 0.0
+    unique, first, inverse = np.unique(
+        keys.view(np.dtype((np.void, keys.dtype.itemsize * d))).ravel(),
+        return_index=True, return_inverse=True,
+    )
     merged = np.zeros(unique.shape[0])
     np.add.at(merged, inverse.reshape(-1), weights)
-    first = np.zeros(unique.shape[0], dtype=int)
-    first[inverse.reshape(-1)[::-1]] = np.arange(nodes.shape[0])[::-1]
     keep = merged != 0.0
     return Grid(nodes[first][keep], merged[keep], "smolyak")
 
 
-def _indices_with_sum(d: int, total: int):
-    """Tuples of ``d`` integers ``≥ 1`` summing to ``total``."""
-    if d == 1:
-        if total >= 1:
-            yield (total,)
+def _sparse_compositions(total: int, d: int):
+    """``(active, values)``: positions and positive values of the ``d``-vectors of
+    non-negative integers summing to ``total`` (all such vectors, sparsely)."""
+    if total == 0:
+        yield (), ()
         return
-    for first in range(1, total - d + 2):
-        for rest in _indices_with_sum(d - 1, total - first):
-            yield (first,) + rest
+
+    def parts(remaining, start):
+        if remaining == 0:
+            yield (), ()
+            return
+        for position in range(start, d):
+            for value in range(1, remaining + 1):
+                for rest_pos, rest_val in parts(remaining - value, position + 1):
+                    yield (position,) + rest_pos, (value,) + rest_val
+
+    yield from parts(total, 0)
