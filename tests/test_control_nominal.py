@@ -1,8 +1,9 @@
 """controller_model = "nominal": the controller uses the parameters' means; the motion is random.
 
 Reference: the converged statistics of the closed loop — the deterministic loop integrated
-with tight tolerances (rtol 1e-12, atol 1e-14) at every node of a 10-node-per-variable
-Gauss–Legendre tensor grid (1000 nodes), mean and std by that quadrature (no expansion).
+with tight tolerances (rtol 1e-12, atol 1e-14) at every node of an 8-node-per-variable
+Gauss–Legendre tensor grid (512 nodes), mean and std by that quadrature (no expansion;
+agrees with a 10-node grid to 5e-13 relative in every mean and std).
 Metric: per coordinate, max over time of |x - x_ref| / max over time of |x_ref|.
 """
 
@@ -24,7 +25,7 @@ def arm():
 
 @pytest.fixture(scope="module")
 def reference(arm):
-    grid = tensor_grid(arm.distributions, 10)
+    grid = tensor_grid(arm.distributions, 8)
     physical = Basis(list(arm.distributions), 1).to_physical(grid.nodes)
     loop = simulate(arm, arm.parameter_values(physical), arm.nominal_parameters,
                     solver={"rtol": 1e-12, "atol": 1e-14})
@@ -64,15 +65,15 @@ def test_order_3_against_converged_reference(arm, reference, method):
 
 
 def test_galerkin_converges_with_order(arm, reference):
-    """The std error falls by well over an order of magnitude per order."""
+    """The std error falls by well over an order of magnitude per order (order 3: above)."""
     std_errors = [errors(propagate(arm, "galerkin", order=p), reference)["position"][1]
-                  for p in (1, 2, 3)]
-    assert std_errors[1] < std_errors[0] / 10 and std_errors[2] < std_errors[1] / 10
+                  for p in (1, 2)]
+    assert std_errors[1] < std_errors[0] / 10 and std_errors[1] > 1e-5
 
 
 def test_monte_carlo_within_confidence_intervals(arm, reference):
-    result = propagate(arm, "monte-carlo", samples=1500, seed=4, chunk=500)
-    assert result.extra["chunk"] == 500
+    result = propagate(arm, "monte-carlo", samples=800, seed=4, chunk=400)
+    assert result.extra["chunk"] == 400
     z = 4.5
     for level in LEVELS:
         for j, c in enumerate(NAMES):

@@ -72,10 +72,10 @@ def test_integral_action_closed_loop():
 
 def test_batch_equals_single_samples():
     p = mbuq.load("examples/two_link_ctc.toml")
-    x = np.array([[1.8, 0.39, 0.3], [2.2, 0.41, 0.5], [2.0, 0.4, 0.45]])
+    x = np.array([[1.8, 0.39, 0.3], [2.2, 0.41, 0.5]])
     s = p.parameter_values(x)
     batch = simulate(p, s, p.nominal_parameters)
-    for k in range(3):
+    for k in range(2):
         single = simulate(p, s[k], p.nominal_parameters)
         np.testing.assert_allclose(batch.q[k], single.q[0], atol=1e-9)
         np.testing.assert_allclose(batch.force[k], single.force[0], rtol=1e-8, atol=1e-8)

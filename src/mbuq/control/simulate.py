@@ -123,16 +123,10 @@ class ClosedLoopModel:
             w = w - ki * z
         return e, ed, desired[..., 2, :] - w
 
-    def derivative(self, t: float, y: np.ndarray, plant=None, controller=None) -> np.ndarray:
-        """dy/dt for states ``y`` of shape ``(B, n_state)`` at time ``t`` (s).
-
-        ``plant`` and ``controller`` (shape ``(B, m)`` or ``(m,)``) default to
-        the model's own.
-        """
+    def derivative(self, t: float, y: np.ndarray) -> np.ndarray:
+        """dy/dt for states ``y`` of shape ``(B, n_state)`` at time ``t`` (s)."""
         n = self.n
-        plant = self.plant if plant is None else plant
-        same = self.same if controller is None else controller is plant
-        controller = (plant if same else self.controller) if controller is None else controller
+        plant, controller, same = self.plant, self.controller, self.same
         q, qd = y[:, :n], y[:, n: 2 * n]
         z = y[:, 2 * n:] if self.integral else None
         desired = self.model.trajectory.numpy(float(t))

@@ -203,7 +203,8 @@ def _control(loader, n: int) -> ControlSpec:
     raw = loader.table("control")
     extra = [k for k in raw if k not in _CONTROL_KEYS]
     if extra:
-        raise loader.err(f"control.{extra[0]}", None, f"unknown key; expected {list(_CONTROL_KEYS)}")
+        raise loader.err(f"control.{extra[0]}", None,
+                         f"unknown key; expected {list(_CONTROL_KEYS)}")
     law = raw.get("law")
     if law is None:
         raise loader.err("control", raw, f"the control law 'law' is required; expected one of "

@@ -26,7 +26,6 @@ import numpy as np
 __all__ = ["plot_control", "coordinate_units"]
 
 _PRISMATIC = re.compile(r"^[dsxyz](\d.*)?$")
-_BAND = {"color": "tab:blue"}
 
 
 def coordinate_units(names) -> dict:
