@@ -51,3 +51,12 @@ class SingularConfigurationError(MbuqError, RuntimeError):
 
 class StudyError(MbuqError, ValueError):
     """A study or reproduction was given invalid orders, counts, method or reference."""
+
+
+class BackendError(MbuqError, RuntimeError):
+    """A compiled or distributed backend cannot run this problem (code generation, compilation,
+    a scheduler that cannot be reached, a block lost beyond its retries)."""
+
+
+class MissingDependencyError(MbuqError, ImportError):
+    """An optional dependency (numba, dask) is needed for the requested backend or executor."""

@@ -1,0 +1,139 @@
+"""Run chunks of Monte Carlo samples through a problem's compiled kernel.
+
+:class:`CompiledKernel` holds the generated, compiled module of one problem
+(:mod:`mbuq.compiled.codegen`, :mod:`mbuq.compiled.loader`), its time table
+and the layout of its accumulated moments; :func:`kernel_for` keeps one per
+problem. The Monte Carlo block runner (:mod:`mbuq.uq.blocks`) calls
+:meth:`CompiledKernel.run` chunk by chunk and re-solves the flagged samples
+with the numpy path.
+"""
+
+from __future__ import annotations
+
+import threading
+import weakref
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..kinematics.linalg import SINGULAR_TOL
+from ..kinematics.solver import MAX_ITER, TOL
+from ..uq.statistics import RunningMoments
+from .codegen import ROTATION_MAX, generate
+from .loader import load
+
+__all__ = ["CompiledKernel", "kernel_for", "KernelState"]
+
+_KERNELS: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
+_LOCK = threading.Lock()
+
+
+@dataclass
+class KernelState:
+    """Moments accumulated by the kernel over one block (see :mod:`mbuq.compiled.runtime`),
+    and scratch arrays: ``vals`` one sample's values, ``hard`` flagged offsets."""
+
+    shift: np.ndarray
+    sums: np.ndarray
+    counts: np.ndarray
+    mom: np.ndarray
+    vals: np.ndarray
+    hard: np.ndarray
+
+
+class CompiledKernel:
+    """The compiled Monte Carlo kernel of one problem.
+
+    Parameters
+    ----------
+    problem : mbuq.model.Problem
+
+    Attributes
+    ----------
+    code : mbuq.compiled.codegen.KernelCode
+    n_t : int
+        Time steps (1 for one configuration).
+    n_values : int
+        Accumulated values per sample: 3 levels x quantities x time steps.
+    """
+
+    def __init__(self, problem):
+        from . import runtime
+
+        self._runtime = runtime
+        self.code = generate(problem)
+        self.module = load(self.code)
+        times = problem.time
+        self.times = np.ascontiguousarray(np.zeros(1) if times is None else times, dtype=float)
+        self.n_t = self.times.size
+        self.n_values = 3 * self.code.n_quantities * self.n_t
+        self.tab = np.zeros((self.n_t, max(1, self.code.n_table)))
+        self.module.time_table(self.times, self.tab)
+        self._empty_grid = np.zeros((self.code.n_random, 1))
+        self._empty_x = np.zeros((self.code.n_random, 0))
+        self._no_strides = np.ones(self.code.n_random, dtype=np.int64)
+        # Compile now (or load numba's cache), so that run times exclude it.
+        self.run(self.state(1), x=self._empty_x)
+
+    def state(self, chunk: int) -> KernelState:
+        """Fresh accumulators for one block whose chunks hold at most ``chunk`` samples."""
+        shift, sums, counts, mom = self._runtime.new_state(self.n_values)
+        return KernelState(shift, sums, counts, mom, np.zeros(self.n_values),
+                           np.zeros(max(1, chunk), dtype=np.int64))
+
+    def run(self, state: KernelState, *, x=None, grid=None, strides=None, start: int = 0,
+            size: int | None = None) -> np.ndarray:
+        """Solve one chunk and accumulate it into ``state``.
+
+        Parameters
+        ----------
+        x : ndarray, shape (n_random, size), optional
+            Random-variable values (physical units), one column per sample.
+        grid, strides, start, size
+            Instead of ``x``: the full-factorial design's values per variable
+            ``(n_random, n)``, the place values of its index digits, and the
+            first index and count of the chunk's samples.
+
+        Returns
+        -------
+        ndarray of int
+            Offsets (within the chunk) of the flagged samples, for the numpy path.
+        """
+        if x is not None:
+            x = np.ascontiguousarray(x, dtype=float)
+            size, grid_mode, values, strides, start = x.shape[1], False, self._empty_grid, \
+                self._no_strides, 0
+        else:
+            grid_mode, values = True, np.ascontiguousarray(grid, dtype=float)
+            x = self._empty_x
+            strides = np.ascontiguousarray(strides, dtype=np.int64)
+        if state.hard.size < size:
+            state.hard = np.zeros(size, dtype=np.int64)
+        n_hard = self.module.run(
+            x, values, strides, grid_mode, int(start), int(size), self.times, self.tab,
+            TOL, MAX_ITER, SINGULAR_TOL, ROTATION_MAX, state.shift, state.sums, state.counts,
+            state.mom, state.vals, state.hard)
+        return state.hard[:n_hard].copy()
+
+    def moments(self, state: KernelState, timed: bool) -> dict:
+        """``{level: RunningMoments}`` of what ``state`` accumulated (flushes it)."""
+        self._runtime.flush(state.shift, state.sums, state.counts, state.mom)
+        count = int(state.counts[0])
+        shape = (3, self.code.n_quantities, self.n_t)
+        mean, m2, m3, m4 = (state.mom[p].reshape(shape) for p in range(4))
+        out = {}
+        for level, name in enumerate(("position", "velocity", "acceleration")):
+            parts = [a[level] if timed else a[level][:, 0] for a in (mean, m2, m3, m4)]
+            out[name] = RunningMoments(count, *(p.copy() for p in parts)) if count \
+                else RunningMoments()
+        return out
+
+
+def kernel_for(problem) -> CompiledKernel:
+    """The compiled kernel of ``problem``, generated and compiled once per problem object."""
+    with _LOCK:
+        kernel = _KERNELS.get(problem)
+        if kernel is None:
+            kernel = CompiledKernel(problem)
+            _KERNELS[problem] = kernel
+        return kernel
