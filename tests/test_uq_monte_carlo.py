@@ -6,8 +6,9 @@ equations), here extended by the coupler point C = L1 e(θ1) + L2 e(θ2) and its
 derivatives, integrated with 200-node Gauss–Legendre quadrature. Monte Carlo is
 checked within its own reported 99.9 % intervals at fixed seeds, by its error
 slope over N, and by reproducing designs built by hand from the documented
-sampling streams (one generator per random variable, spawned from
-``SeedSequence(seed)``).
+sampling streams (blocks seeded by ``SeedSequence(seed).spawn(n_blocks)``, one
+generator per random variable within a block; the grid's values from
+``SeedSequence(seed).spawn(n_random)``).
 """
 
 import itertools
@@ -65,8 +66,15 @@ def exact_1d():
 
 
 def streams(seed, n_random):
-    """The documented sampling streams: one generator per random variable."""
+    """The grid's documented streams: one generator per random variable."""
     return [np.random.default_rng(s) for s in np.random.SeedSequence(seed).spawn(n_random)]
+
+
+def block_streams(seed, n_random, block=0):
+    """A random design's documented streams: block ``b`` is child ``b`` of
+    ``SeedSequence(seed).spawn(n_blocks)``, and variable ``j`` its child ``j``."""
+    child = np.random.SeedSequence(seed).spawn(block + 1)[block]
+    return [np.random.default_rng(s) for s in child.spawn(n_random)]
 
 
 def sample_stats(values):
@@ -168,7 +176,7 @@ def test_failures_refused_with_counts_reasons_and_values():
     with pytest.raises(AssemblyError) as info:
         monte_carlo(problem, samples=3000, seed=4, chunk=1000)
     message = str(info.value)
-    x = problem.distributions[0].sample(1000, rng=streams(4, 1)[0])
+    x = problem.distributions[0].sample(1000, rng=block_streams(4, 1)[0])
     failed = int(np.sum(x > (5 + np.sqrt(69)) / 2))
     assert f"{failed} of the first 1000 samples failed" in message
     assert "NO_ASSEMBLY" in message and "cannot be assembled" in message
@@ -180,7 +188,7 @@ def test_failures_refused_with_counts_reasons_and_values():
 def test_failures_dropped_and_reported():
     problem = failing_fourbar()
     result = monte_carlo(problem, samples=3000, seed=4, drop_failed=True, chunk=1000)
-    x = problem.distributions[0].sample(3000, rng=streams(4, 1)[0])
+    x = problem.distributions[0].sample(3000, rng=block_streams(4, 1)[0])
     good = x < (5 + np.sqrt(69)) / 2
     assert result.samples == 3000
     assert result.failed == result.dropped == int(np.sum(~good))
@@ -225,7 +233,7 @@ def test_normal_beta_exponential_gamma_parameters():
     result = monte_carlo(problem, samples=4000, seed=11, chunk=1500)
     assert result.random_variables == ("L0", "L1", "L2", "L3")
     L0, L1, L2, L3 = (d.sample(4000, rng=g)
-                      for d, g in zip(problem.distributions, streams(11, 4)))
+                      for d, g in zip(problem.distributions, block_streams(11, 4)))
     (t2, t3), (w2, w3), (a2, a3) = fourbar.fourbar(L1, L2, L3, L0=L0)
     for level, values in zip(LEVELS, ((t2, t3), (w2, w3), (a2, a3))):
         for name, v in zip(("theta2", "theta3"), values):
@@ -245,7 +253,7 @@ def test_open_chain_over_a_motion():
         for q in result.results[level].values():
             for field in ("mean", "std", "stderr_mean", "stderr_std"):
                 assert np.shape(getattr(q, field)) == (steps,)
-    a1, a2, d1, d2 = (d.sample(300, rng=g) for d, g in zip(problem.distributions, streams(8, 4)))
+    a1, a2, d1, d2 = (d.sample(300, rng=g) for d, g in zip(problem.distributions, block_streams(8, 4)))
     t = problem.time
     th1 = np.deg2rad(30 + 40 * np.sin(t)) + d1[:, None]
     th2 = np.deg2rad(60 - 30 * np.sin(2 * t)) + d2[:, None]
@@ -261,7 +269,7 @@ def test_open_chain_over_a_motion():
 def test_closed_chain_over_a_motion_matches_the_general_solver():
     problem = mbuq.load(EXAMPLES / "slider_crank.toml")
     result = monte_carlo(problem, samples=200, seed=9, chunk=64)
-    (rod,) = (d.sample(200, rng=g) for d, g in zip(problem.distributions, streams(9, 1)))
+    (rod,) = (d.sample(200, rng=g) for d, g in zip(problem.distributions, block_streams(9, 1)))
     solution = problem.solve(rod[:, None])
     assert solution.all_ok
     steps = problem.time.size

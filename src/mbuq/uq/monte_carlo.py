@@ -8,18 +8,32 @@ with :class:`~mbuq.uq.statistics.RunningMoments`, chunk by chunk, so memory is
 bounded at any sample count and the statistics do not depend on the chunk size
 (up to rounding).
 
-Sampling
---------
-Each random variable draws from its own generator, spawned from
-``numpy.random.SeedSequence(seed)``; the chunks take consecutive draws from
-these streams, so chunking never changes which samples are drawn. Without a
-seed one is drawn from fresh OS entropy and reported in the result, so every
-run can be reproduced.
+Sampling and blocks
+-------------------
+Samples come in fixed blocks of :data:`~mbuq.uq.blocks.BLOCK` samples, each
+drawn from its own seed, child ``b`` of
+``numpy.random.SeedSequence(seed).spawn(n_blocks)`` (one stream per random
+variable within it: see :mod:`mbuq.uq.blocks`). Each block is reduced to its
+own moments and the blocks are merged exactly, in block order, so the result
+depends neither on the chunk size (up to rounding) nor on the executor, the
+number of workers or where blocks ran. Without a seed one is drawn from fresh
+OS entropy and reported in the result, so every run can be reproduced.
 
 With ``grid=True`` (the thesis's design) ``samples`` is the number ``n`` of
 values drawn per variable, and every one of the ``n ** N_u`` combinations is
 solved; the combinations are generated chunk by chunk from their index
 (first variable slowest, as ``itertools.product``), never all at once.
+
+Backends and executors
+----------------------
+``backend="numba"`` solves each sample in a kernel compiled from the symbolic
+model (:mod:`mbuq.compiled`), accumulating the moments inside the compiled
+loop; samples it cannot settle (no convergence, singular, non-finite) are
+re-solved by the numpy path, which classifies the failures. ``"numpy"`` is the
+lean batched solver alone; ``"auto"`` (default) takes numba when it is
+installed. Both draw the same samples and agree to rounding.
+``executor`` runs the blocks in this process (default; threads with
+``workers > 1``) or on Dask (:mod:`mbuq.uq.executors`).
 
 Failures
 --------
@@ -35,21 +49,21 @@ from __future__ import annotations
 
 import sys
 import time as _time
-from collections import deque
-from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 
-from ..errors import AssemblyError, ConvergenceError, ProblemFileError, \
-    SingularConfigurationError
+from ..errors import AssemblyError, BackendError, ConvergenceError, MissingDependencyError, \
+    ProblemFileError, SingularConfigurationError
 from ..kinematics.batch import BatchSolver
 from ..kinematics.memory import keep_heap_pad
 from ..kinematics.result import Status
 from .quantities import QuantitySet
 from .result import LEVELS, PropagationResult, QuantityResult
+from .blocks import BLOCK, BlockJob, Design, plan
+from .executors import OrderedMerge, executor_name, run_blocks
 from .statistics import RunningMoments
 
-__all__ = ["monte_carlo", "DEFAULT_SAMPLES", "chunk_size"]
+__all__ = ["monte_carlo", "DEFAULT_SAMPLES", "chunk_size", "BACKENDS"]
 
 #: Samples when neither the call nor the file's ``[analysis]`` gives a count.
 DEFAULT_SAMPLES = 10_000
@@ -60,6 +74,11 @@ CHUNK = 2**14
 CHUNK_POINTS = 2**16
 #: Failing samples whose values the error message lists.
 SHOWN_FAILURES = 3
+#: Samples per chunk of the compiled kernel: it keeps no per-sample arrays, so a chunk
+#: only holds the drawn samples (2 variables: 1 MiB).
+COMPILED_CHUNK = 2**16
+#: Accepted values of ``backend``.
+BACKENDS = ("auto", "numba", "numpy")
 
 
 def chunk_size(n_time: int) -> int:
@@ -135,32 +154,6 @@ class _Progress:
             sys.stderr.flush()
 
 
-class _Sampler:
-    """Consecutive chunks of random-variable samples, as a list of (size,) columns."""
-
-    def __init__(self, problem, n: int, seed: int, grid: bool):
-        self.distributions = problem.distributions
-        streams = np.random.SeedSequence(seed).spawn(len(self.distributions))
-        self.rngs = [np.random.default_rng(s) for s in streams]
-        self.grid = grid
-        n_random = len(self.distributions)
-        if grid:
-            self.values = [d.sample(n, rng=g) for d, g in zip(self.distributions, self.rngs)]
-            self.total = n**n_random
-            # Place values of the index digits, first variable slowest.
-            self.strides = [n ** (n_random - 1 - j) for j in range(n_random)]
-            self.n = n
-        else:
-            self.total = n
-
-    def take(self, start: int, stop: int) -> list:
-        if not self.grid:
-            return [d.sample(stop - start, rng=g) for d, g in zip(self.distributions, self.rngs)]
-        index = np.arange(start, stop, dtype=np.int64)
-        return [values[(index // stride) % self.n]
-                for values, stride in zip(self.values, self.strides)]
-
-
 def _failure_error(problem, x_cols, status, failed, done, times):
     """The error for a chunk with failed samples: counts by reason, first values, ranges."""
     names = problem.random_variable_names
@@ -189,10 +182,43 @@ def _failure_error(problem, x_cols, status, failed, done, times):
     return ConvergenceError(message)
 
 
-def _workers(workers, n_chunks: int) -> int:
+def _workers(workers) -> int:
     if isinstance(workers, bool) or not isinstance(workers, (int, np.integer)) or workers < 1:
         raise ValueError(f"workers must be a positive integer, got {workers!r}")
-    return max(1, min(int(workers), n_chunks))
+    return int(workers)
+
+
+def _executor(executor):
+    if executor is None or not isinstance(executor, str):
+        return executor
+    if executor in ("local", "dask") or (executor.startswith("dask://")
+                                         and len(executor) > len("dask://")):
+        return executor
+    raise ValueError(f"executor must be 'local', 'dask' or 'dask://HOST:PORT', got {executor!r}")
+
+
+def _backend(problem, backend):
+    """``(backend, note)``: the backend to use, and why auto fell back to numpy."""
+    from .. import compiled
+
+    if backend not in BACKENDS:
+        raise ValueError(f"backend must be one of {list(BACKENDS)}, got {backend!r}")
+    if backend == "numpy":
+        return "numpy", None
+    if not compiled.available():
+        if backend == "numba":
+            raise MissingDependencyError("backend='numba' needs numba: pip install 'mbuq[fast]' "
+                                         "(or use backend='numpy')")
+        return "numpy", "numba is not installed"
+    from ..compiled.backend import kernel_for
+
+    try:
+        kernel_for(problem)  # generate and compile now, outside the timed run
+    except BackendError as exc:
+        if backend == "numba":
+            raise
+        return "numpy", str(exc)
+    return "numba", None
 
 
 class _ChunkJob:
@@ -236,7 +262,8 @@ class _ChunkJob:
 
 
 def monte_carlo(problem, *, samples=None, seed=None, grid=None, drop_failed=None,
-                chunk=None, workers=1, progress=None, order=None) -> PropagationResult:
+                chunk=None, workers=1, progress=None, order=None, backend="auto",
+                executor=None, block=None) -> PropagationResult:
     """Monte Carlo propagation of the problem's random variables to its kinematics.
 
     Parameters
@@ -255,17 +282,29 @@ def monte_carlo(problem, *, samples=None, seed=None, grid=None, drop_failed=None
         Leave failed samples out of the statistics instead of raising
         (default: ``[analysis] drop_failed``, else False).
     chunk : int, optional
-        Samples per chunk (default: :func:`chunk_size`, at most 2**14, fewer
-        over a long motion). Only speed and memory depend on it.
+        Samples per chunk (default: :func:`chunk_size` for numpy, at most 2**14,
+        fewer over a long motion; :data:`COMPILED_CHUNK` for numba). Only speed
+        and memory depend on it.
     workers : int, optional
-        Threads solving chunks concurrently (numpy releases the GIL inside its
-        loops). Default 1: more help only on otherwise idle cores (a descheduled
-        thread holding the GIL stalls the others). The chunks are merged in
-        order, so the result does not depend on it.
+        In-process: threads solving blocks concurrently (numpy and the compiled
+        kernels release the GIL). Default 1: more help only on otherwise idle
+        cores. With ``executor="dask"``: the local cluster's worker processes
+        (default: one per CPU). The blocks are merged in order, so the result
+        does not depend on it.
     progress : bool, optional
         Show a progress bar on stderr; default: when stderr is a terminal.
     order : ignored
         Accepted so that one set of options can be passed to every method.
+    backend : {"auto", "numba", "numpy"}
+        Compiled kernels (numba) or the numpy solver; ``"auto"`` takes numba when
+        installed and the problem compiles. Reported in ``result.extra["backend"]``.
+    executor : str or dask.distributed.Client, optional
+        Where blocks run: ``None``/``"local"`` (this process), ``"dask"`` (a local
+        Dask cluster) or ``"dask://HOST:PORT"`` (an existing scheduler); see
+        :mod:`mbuq.uq.executors`.
+    block : int, optional
+        Samples per block (default :data:`~mbuq.uq.blocks.BLOCK`). Part of the
+        sampling design: with a random design, another block size draws other samples.
 
     Returns
     -------
@@ -279,6 +318,11 @@ def monte_carlo(problem, *, samples=None, seed=None, grid=None, drop_failed=None
     ------
     AssemblyError, SingularConfigurationError, ConvergenceError
         When samples fail and ``drop_failed`` is False (or every sample fails).
+    MissingDependencyError
+        ``backend="numba"`` without numba, a Dask executor without dask.distributed.
+    BackendError
+        A kernel that cannot be generated (``backend="numba"``), a Dask block lost
+        beyond its retries, a scheduler that cannot be reached.
     """
     del order  # not a Monte Carlo option
     value, from_file = _option(problem, "samples", samples, DEFAULT_SAMPLES)
@@ -291,7 +335,11 @@ def monte_carlo(problem, *, samples=None, seed=None, grid=None, drop_failed=None
     drop_failed = _flag("drop_failed", value, from_file, problem)
     times = problem.time
     n_t = 1 if times is None else times.size
-    chunk = chunk_size(n_t) if chunk is None else _count("chunk", chunk, False, problem)
+    if chunk is not None:
+        chunk = _count("chunk", chunk, False, problem)
+    block = BLOCK if block is None else _count("block", block, False, problem)
+    workers = _workers(workers)
+    executor = _executor(executor)
     if not problem.random_variables:
         raise ValueError(f"problem {problem.name!r} has no random variables to propagate")
     if grid and n ** len(problem.random_variables) > 2**62:
@@ -299,56 +347,53 @@ def monte_carlo(problem, *, samples=None, seed=None, grid=None, drop_failed=None
                          "variables has more than 2**62 combinations")
 
     quantities = QuantitySet.of(problem)
-    solver = BatchSolver(problem)
     generating = _time.perf_counter()
-    _ = solver.staged, problem.kernels.parameters.function  # generated before the clock
-    keep_heap_pad()  # chunks reuse freed memory instead of page-faulting it back
+    backend, note = _backend(problem, backend)
+    if backend == "numpy":
+        solver = BatchSolver(problem)
+        _ = solver.staged, problem.kernels.parameters.function  # generated before the clock
+        keep_heap_pad()  # chunks reuse freed memory instead of page-faulting it back
+    if chunk is None:
+        chunk = COMPILED_CHUNK if backend == "numba" else chunk_size(n_t)
     generated = _time.perf_counter() - generating
 
     start = _time.perf_counter()
-    sampler = _Sampler(problem, n, seed, grid)
-    total = sampler.total
+    design = Design(problem.distributions, n, seed, grid)
+    total = design.total
+    blocks = plan(total, block)
     bar = _Progress(total, sys.stderr.isatty() if progress is None else bool(progress))
-    # With workers > 1 chunks are solved by a thread pool (numpy releases the GIL inside
-    # its loops) but merged strictly in chunk order: the result does not depend on it.
-    job = _ChunkJob(problem, solver, quantities, times, drop_failed)
+    job = BlockJob(problem, design, backend, drop_failed, min(chunk, block))
     moments = {level: RunningMoments() for level in LEVELS}
-    failed = 0
+    failed = resolved = 0
     reasons: dict = {}
+    done = 0
+    if executor is None or executor == "local":
+        # In this process the bar follows chunks; from a cluster, whole blocks.
+        def advance(count):
+            nonlocal done
+            done += count
+            bar.update(done)
 
-    def consume(outcome):
-        nonlocal failed
-        chunk_moments, chunk_reasons, error, end = outcome
-        if error is not None:
-            raise error
-        for name, count in chunk_reasons.items():
+        job.progress = advance if workers == 1 else None
+
+    def consume(result):
+        # Blocks arrive here in block order, each exactly once (OrderedMerge).
+        nonlocal failed, resolved, done
+        for name, count in result.reasons.items():
             reasons[name] = reasons.get(name, 0) + count
             failed += count
+        if result.error is not None:
+            raise result.error
+        resolved += result.resolved
         for level in LEVELS:
-            moments[level] = moments[level].merge(chunk_moments[level])
-        bar.update(end)
+            moments[level] = moments[level].merge(result.moments[level])
+        if job.progress is None:
+            done += result.count
+            bar.update(done)
 
-    starts = range(0, total, chunk)
-    workers = _workers(workers, len(starts))
     try:
-        if workers == 1:
-            for begin in starts:
-                end = min(total, begin + chunk)
-                consume(job(sampler.take(begin, end), end))
-        else:
-            with ThreadPoolExecutor(max_workers=workers) as pool:
-                queue = deque()
-                try:
-                    for begin in starts:
-                        end = min(total, begin + chunk)
-                        queue.append(pool.submit(job, sampler.take(begin, end), end))
-                        while len(queue) > 2 * workers:
-                            consume(queue.popleft().result())
-                    while queue:
-                        consume(queue.popleft().result())
-                finally:
-                    for future in queue:
-                        future.cancel()
+        run_blocks(job, blocks, OrderedMerge(len(blocks), consume), executor=executor,
+                   workers=workers)
     finally:
         bar.close()
     if failed == total:
@@ -365,7 +410,12 @@ def monte_carlo(problem, *, samples=None, seed=None, grid=None, drop_failed=None
             name: QuantityResult(mean=mean[i].copy(), std=std[i].copy(),
                                  stderr_mean=se_mean[i].copy(), stderr_std=se_std[i].copy())
             for i, name in enumerate(quantities.names)}
-    extra = {"chunk": chunk, "grid": grid}
+    extra = {"chunk": chunk, "grid": grid, "backend": backend, "block": block,
+             "blocks": len(blocks), "executor": executor_name(executor)}
+    if note:
+        extra["backend_note"] = note
+    if backend == "numba":
+        extra["resolved_by_numpy"] = resolved
     if grid:
         extra["samples_per_variable"] = n
     if reasons:

@@ -1,0 +1,165 @@
+"""Where Monte Carlo blocks run: in this process (serially or on threads) or on Dask.
+
+Every executor returns the blocks' results to one place, :class:`OrderedMerge`,
+which hands them on strictly in block order and checks that each block arrives
+exactly once: a result for a block seen before, or a missing block at the end,
+is an error, never a silent double count or gap. Dask retries a block whose
+worker was lost (the scheduler reschedules it) or whose task raised
+(``retries``); what reaches the merge is one result per block.
+
+Executors, by name:
+
+``None``, ``"local"``
+    In-process: serially with ``workers=1`` (the default), else a thread pool of
+    ``workers`` threads (the compiled kernels and numpy release the GIL).
+``"dask"``
+    A ``dask.distributed.LocalCluster`` of ``workers`` processes (default: one per
+    CPU), one thread each, on the loopback interface; closed afterwards.
+``"dask://HOST:PORT"``
+    An existing ``dask.distributed`` scheduler (its workers need mbuq installed,
+    and numba for the compiled backend).
+
+A ``dask.distributed.Client`` object may be passed instead of a name.
+"""
+
+from __future__ import annotations
+
+import os
+import uuid
+from collections import deque
+from concurrent.futures import ThreadPoolExecutor
+
+from ..errors import BackendError, MissingDependencyError
+
+__all__ = ["OrderedMerge", "run_blocks", "RETRIES", "executor_name"]
+
+#: Dask retries of a block whose task raised (a lost worker is rescheduled regardless).
+RETRIES = 2
+
+
+class OrderedMerge:
+    """Accept block results in any order; pass them to ``consume`` in block order, once each.
+
+    Parameters
+    ----------
+    n_blocks : int
+    consume : callable
+        Called with each :class:`~mbuq.uq.blocks.BlockResult`, block 0 first.
+    """
+
+    def __init__(self, n_blocks: int, consume):
+        self.n_blocks, self.consume = n_blocks, consume
+        self.pending: dict = {}
+        self.seen: set = set()
+        self.next = 0
+
+    def add(self, result) -> None:
+        index = result.index
+        if not 0 <= index < self.n_blocks:
+            raise BackendError(f"Monte Carlo: result for block {index}, but the run has "
+                               f"blocks 0..{self.n_blocks - 1}")
+        if index in self.seen:
+            raise BackendError(f"Monte Carlo: block {index} returned twice; refusing to count "
+                               "its samples again")
+        self.seen.add(index)
+        self.pending[index] = result
+        while self.next in self.pending:
+            self.consume(self.pending.pop(self.next))
+            self.next += 1
+
+    def finish(self) -> None:
+        """Raise unless every block was merged."""
+        if self.next != self.n_blocks:
+            missing = sorted(set(range(self.n_blocks)) - self.seen)
+            raise BackendError(f"Monte Carlo: blocks {missing[:10]} never returned "
+                               f"({len(missing)} of {self.n_blocks}); no statistics reported")
+
+
+def executor_name(executor) -> str:
+    """A short description of ``executor`` for the result's ``extra``."""
+    if executor is None or executor == "local":
+        return "local"
+    if isinstance(executor, str):
+        return executor
+    return f"dask-client:{getattr(executor, 'scheduler', None) and executor.scheduler.address}"
+
+
+def _local(job, blocks, workers: int, merge: OrderedMerge) -> None:
+    if workers == 1:
+        for block in blocks:
+            merge.add(job(block))
+        return
+    with ThreadPoolExecutor(max_workers=workers) as pool:
+        queue = deque()
+        try:
+            for block in blocks:
+                queue.append(pool.submit(job, block))
+                while len(queue) > 2 * workers:  # bounded: results merge as they come
+                    merge.add(queue.popleft().result())
+            while queue:
+                merge.add(queue.popleft().result())
+        finally:
+            for future in queue:
+                future.cancel()
+
+
+def _dask_client(executor, workers):
+    """``(client, cluster_or_None, owned)`` for a name or a Client."""
+    try:
+        from dask.distributed import Client, LocalCluster
+    except ImportError as exc:
+        raise MissingDependencyError(
+            "the Dask executor needs dask.distributed: pip install 'mbuq[dask]'") from exc
+    if not isinstance(executor, str):
+        return executor, None, False
+    if executor == "dask":
+        n = workers if workers and workers > 1 else (os.cpu_count() or 1)
+        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
+                               host="127.0.0.1", dashboard_address=None)
+        return Client(cluster), cluster, True
+    address = executor[len("dask://"):]
+    try:
+        return Client(f"tcp://{address}", timeout=30), None, True
+    except OSError as exc:
+        raise BackendError(f"executor {executor!r}: cannot reach the Dask scheduler at "
+                           f"{address} ({exc})") from exc
+
+
+def _dask(job, blocks, executor, workers, merge: OrderedMerge) -> None:
+    client, cluster, owned = _dask_client(executor, workers)
+    from dask.distributed import as_completed
+
+    token = uuid.uuid4().hex[:12]
+    futures = []
+    try:
+        keys = [f"mbuq-mc-{token}-{block.index}" for block in blocks]
+        futures = client.map(job, blocks, key=keys, retries=RETRIES, pure=False)
+        for future in as_completed(futures):
+            try:
+                result = future.result()
+            except Exception as exc:
+                raise BackendError(f"Monte Carlo on Dask: a block failed after {RETRIES} "
+                                   f"retries ({type(exc).__name__}: {exc})") from exc
+            merge.add(result)
+            future.release()
+    finally:
+        if futures:
+            client.cancel(futures)
+        if owned:
+            client.close()
+            if cluster is not None:
+                cluster.close()
+
+
+def run_blocks(job, blocks, merge: OrderedMerge, *, executor=None, workers: int = 1) -> None:
+    """Run ``job`` on every block with the chosen executor, results through ``merge``."""
+    if executor is None or executor == "local":
+        _local(job, blocks, workers, merge)
+    elif isinstance(executor, str) and (executor == "dask" or executor.startswith("dask://")):
+        _dask(job, blocks, executor, workers, merge)
+    elif isinstance(executor, str):
+        raise ValueError(f"executor {executor!r}: expected 'local', 'dask' or "
+                         "'dask://HOST:PORT'")
+    else:
+        _dask(job, blocks, executor, workers, merge)
+    merge.finish()
