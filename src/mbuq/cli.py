@@ -222,14 +222,16 @@ def _add_study(sub) -> None:
         "and write study.json, tables (Markdown, CSV) and PNG figures to --out.",
     )
     p.add_argument("file", help="TOML problem file (format: docs/problem-files.md)")
-    p.add_argument("--orders", default="1,2,3,4", help="PCE orders, comma-separated (default 1,2,3,4)")
+    p.add_argument("--orders", default="1,2,3,4",
+                   help="PCE orders, comma-separated (default 1,2,3,4)")
     p.add_argument("--samples", default="1e4,1e5,1e6",
                    help="Monte Carlo counts, comma-separated, e.g. 1e4,1e5 (per variable with "
                    "--grid); 'none' for no Monte Carlo (default 1e4,1e5,1e6)")
     p.add_argument("--grid", action="store_true",
                    help="the thesis's design: n values per variable, all n^N combinations")
     p.add_argument("--method", default="galerkin",
-                   help="PCE method: galerkin, projected-newton, nisp, regression (default galerkin)")
+                   help="PCE method: galerkin, projected-newton, nisp, regression "
+                   "(default galerkin)")
     p.add_argument("--reference", default="exact",
                    help="'exact' (high-order tensor Gauss NISP) or METHOD:ARG, e.g. "
                    "monte-carlo:1e7 or nisp:12 (default exact)")
@@ -264,7 +266,8 @@ def _add_reproduce(sub) -> None:
         "kinematics with 4, SCARA computed torque control), their tables and figures, and a "
         "comparison with the thesis's reported times, in --out/report.md.",
     )
-    p.add_argument("--out", default="out/reproduce", help="output directory (default out/reproduce)")
+    p.add_argument("--out", default="out/reproduce",
+                   help="output directory (default out/reproduce)")
     p.add_argument("--quick", action="store_true",
                    help="smaller Monte Carlo counts (about a minute on 2 cores)")
     p.add_argument("--smoke", action="store_true", help=argparse.SUPPRESS)  # the tests' tiny run

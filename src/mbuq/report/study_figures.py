@@ -129,7 +129,8 @@ def convergence_figure(study, level, path):
             handles.setdefault(lab, h)
     fig.legend(list(handles.values()), list(handles), loc="outside lower center",
                ncol=len(handles), fontsize=9)
-    how = "max over time of |x − x_ref| / max |x_ref|" if study.timed else "|x − x_ref| / |x_ref|"
+    how = ("max over time of |x − x_ref| / max |x_ref|" if study.timed
+           else "|x − x_ref| / |x_ref|")
     fig.suptitle(_title(study, f"{level} level: relative error ({how}) of mean and std"),
                  fontsize=10)
     return _save(fig, path)
@@ -212,7 +213,8 @@ def error_time_figure(study, level, path):
                         lw=1, ls="-" if run.kind == "pce" else "--", label=run.label)
             ax.set_yscale("log")
             ax.set_xlabel("time [s]")
-            ax.set_ylabel(f"error of {stat} {display_name(level, name)} [–]", fontsize=9)
+            ax.set_ylabel(f"error of {stat} {display_name(level, name)} [–]",
+                          fontsize=9)
             ax.grid(True, alpha=0.3)
     handles, labels = {}, []
     for ax in axes.flat:
@@ -237,17 +239,19 @@ def accuracy_time_figure(study, path):
                 continue
             t, e, labels = zip(*pts)
             ax.plot(t, _floor(e), marker=marker, color=color, label=label)
-            for ti, ei, lab in zip(t, _floor(e), labels):
+            for i, (ti, ei, lab) in enumerate(zip(t, _floor(e), labels)):
+                # Alternate above/below so the labels of neighbouring points do not touch.
                 ax.annotate(lab.replace("order ", "P").replace("MC ", ""), (ti, ei),
-                            textcoords="offset points", xytext=(5, 4), fontsize=7, color=color)
+                            textcoords="offset points", xytext=(5, 5 if i % 2 == 0 else -11),
+                            fontsize=7, color=color)
         ax.set_xscale("log")
-        ax.margins(x=0.12, y=0.1)  # room for the labels of the end points
+        ax.margins(x=0.2, y=0.12)  # room for the labels of the end points
         ax.set_yscale("log")
         ax.set_xlabel("wall time [s]")
         ax.set_ylabel(f"largest rel. error of {stat} [–]")
         ax.set_title(f"{stat}: worst quantity and level", fontsize=9)
         ax.grid(True, which="major", alpha=0.3)
-        ax.legend(fontsize=8, loc="best")
+        ax.legend(fontsize=8, loc="lower right")  # Monte Carlo sits top right, PCE left
     fig.suptitle(_title(study, "accuracy against computation time (lower left is better)"),
                  fontsize=10)
     return _save(fig, path)

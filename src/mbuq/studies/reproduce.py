@@ -18,6 +18,9 @@ instead of the thesis's 221⁴ = 2.4e9 (which would take about 8 hours at the
 measured ~9e4 motions per second). The computed-torque study runs when
 ``examples/scara_ctc.toml`` exists and its propagation succeeds; otherwise the
 report says why it was skipped.
+
+Measured on a 2-core x86_64 machine: ``--quick`` about 40 s, the full run
+22 min (6 min of it the 6.25e8 four-bar runs, 11 min the SCARA grid).
 """
 
 from __future__ import annotations
