@@ -119,6 +119,15 @@ def _add_run(sub) -> None:
     p.add_argument("--drop-failed", action="store_true", default=None,
                    help="Monte Carlo: leave samples that fail to solve out of the statistics "
                    "(and report how many) instead of stopping")
+    p.add_argument("--backend", choices=("auto", "numba", "numpy"),
+                   help="Monte Carlo: kernels compiled with numba, or the numpy solver "
+                   "(default auto: numba when installed)")
+    p.add_argument("--executor", metavar="local|dask|dask://HOST:PORT",
+                   help="Monte Carlo: run sample blocks in this process (default), on a local "
+                   "Dask cluster, or on an existing Dask scheduler")
+    p.add_argument("--workers", type=_count_type(1, "a positive integer"),
+                   help="Monte Carlo: threads in this process, or worker processes of the "
+                   "local Dask cluster (default: 1 thread; one Dask worker per CPU)")
     p.add_argument("--json", metavar="PATH|-",
                    help="write the result as JSON to PATH, or to stdout with '-' (no table)")
     p.add_argument("--quiet", action="store_true",
@@ -150,7 +159,10 @@ def _cmd_run(args) -> int:
     method = args.method or problem.analysis.get("method") or DEFAULT_METHOD
     monte_carlo = method == "monte-carlo"
     mc_only = [flag for flag, value in (("--samples", args.samples), ("--grid", args.grid),
-                                        ("--drop-failed", args.drop_failed)) if value]
+                                        ("--drop-failed", args.drop_failed),
+                                        ("--backend", args.backend),
+                                        ("--executor", args.executor),
+                                        ("--workers", args.workers)) if value]
     if mc_only and not monte_carlo:
         print(f"mbuq: note: {', '.join(mc_only)} apply to --method monte-carlo; ignored for "
               f"{method}", file=sys.stderr)
@@ -158,6 +170,9 @@ def _cmd_run(args) -> int:
     if monte_carlo:
         options.update(samples=args.samples, grid=args.grid, drop_failed=args.drop_failed,
                        progress=False if args.quiet else None)
+        for name in ("backend", "executor", "workers"):
+            if getattr(args, name) is not None:
+                options[name] = getattr(args, name)
     else:
         options["order"] = args.order if args.order is not None else \
             problem.analysis.get("order", DEFAULT_ORDER)
@@ -314,7 +329,8 @@ def main(argv=None) -> int:
         return args.handler(args)
     except MbuqError as exc:
         print(f"mbuq: error: {exc}", file=sys.stderr)
-        return EXIT_USAGE if isinstance(exc, ValueError) else EXIT_FAILED
+        # A missing optional dependency is a usage problem (install it or pick another option).
+        return EXIT_USAGE if isinstance(exc, (ValueError, ImportError)) else EXIT_FAILED
 
 
 if __name__ == "__main__":  # pragma: no cover
