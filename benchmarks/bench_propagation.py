@@ -21,7 +21,8 @@ the baselines are single-threaded numpy.
 
 The issue's target: >= 1e6 samples/s for the four-bar, all levels, on a 2-core machine.
 PCE timings (galerkin, projected Newton, NISP, regression) are printed by
-benchmarks/bench_pce_kinematics.py.
+benchmarks/bench_pce_kinematics.py. Every row here is the numpy path (``backend="numpy"``);
+the compiled kernels (numba) are measured by benchmarks/bench_compiled_mc.py.
 """
 
 from __future__ import annotations
@@ -42,6 +43,11 @@ from mbuq.uq.monte_carlo import CHUNK, monte_carlo  # noqa: E402
 from mbuq.uq.quantities import QuantitySet  # noqa: E402
 from mbuq.uq.statistics import RunningMoments  # noqa: E402
 from reference import fourbar  # noqa: E402
+
+
+def numpy_mc(problem, **options):
+    """``monte_carlo`` on the numpy path (the compiled one has its own benchmark)."""
+    return monte_carlo(problem, backend="numpy", **options)
 
 
 def best_of(func, repeat=3):
@@ -89,15 +95,15 @@ def main(quick: bool = False) -> None:
     n = 2**20 if quick else 2**22
     print(f"Monte Carlo throughput, four-bar (1 random length), all levels, n = {n}\n")
     problem = mbuq.load(ROOT / "examples" / "fourbar_1d.toml")
-    monte_carlo(problem, samples=1000, seed=0)  # kernels generated outside the timing
+    numpy_mc(problem, samples=1000, seed=0)  # kernels generated outside the timing
     # monte_carlo sets glibc's heap pad (mbuq.kinematics.memory); the baselines run in
     # the same process after it, so every row is measured with the same allocator.
     print(f"glibc heap pad in effect: {keep_heap_pad()}\n")
     rows = []
     workers = os.cpu_count() or 1
-    t_one = best_of(lambda: monte_carlo(problem, samples=n, seed=0, progress=False))
+    t_one = best_of(lambda: numpy_mc(problem, samples=n, seed=0, progress=False))
     rows.append(("mbuq monte_carlo, general path, 1 thread (default)", t_one))
-    t_mc = best_of(lambda: monte_carlo(problem, samples=n, seed=0, workers=workers,
+    t_mc = best_of(lambda: numpy_mc(problem, samples=n, seed=0, workers=workers,
                                        progress=False))
     rows.append((f"mbuq monte_carlo, general path, workers={workers}", t_mc))
     t_closed = best_of(lambda: closed_form_mc(n))
@@ -124,13 +130,13 @@ def main(quick: bool = False) -> None:
 
     # A second random variable and a motion, for scale.
     two = mbuq.load(ROOT / "examples" / "fourbar_2d.toml")
-    monte_carlo(two, samples=1000, seed=0)
-    t_two = best_of(lambda: monte_carlo(two, samples=n // 4, seed=0, progress=False))
+    numpy_mc(two, samples=1000, seed=0)
+    t_two = best_of(lambda: numpy_mc(two, samples=n // 4, seed=0, progress=False))
     print(f"\nfour-bar, 2 random lengths, n = {n // 4}: {n / 4 / t_two:10.3g} samples/s")
     scara = mbuq.load(ROOT / "examples" / "scara_kinematics.toml")
-    monte_carlo(scara, samples=100, seed=0)
+    numpy_mc(scara, samples=100, seed=0)
     n_scara = 2**12 if quick else 2**14
-    t_scara = best_of(lambda: monte_carlo(scara, samples=n_scara, seed=0, progress=False))
+    t_scara = best_of(lambda: numpy_mc(scara, samples=n_scara, seed=0, progress=False))
     steps = scara.time.size
     print(f"SCARA, 4 random parameters, {steps}-step motion, n = {n_scara}: "
           f"{n_scara / t_scara:10.3g} samples/s ({n_scara * steps / t_scara:.3g} "

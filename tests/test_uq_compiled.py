@@ -79,8 +79,8 @@ def test_same_samples_same_statistics(name, samples, options):
 
 @needs_numba
 def test_families_and_chunking():
-    problem = loads((EXAMPLES / "fourbar_1d.toml").read_text()
-                    .replace("L2 = 6.0", 'L2 = { distribution = "normal", mean = 6.0, std = 0.05 }'))
+    normal = 'L2 = { distribution = "normal", mean = 6.0, std = 0.05 }'
+    problem = loads((EXAMPLES / "fourbar_1d.toml").read_text().replace("L2 = 6.0", normal))
     results = [monte_carlo(problem, samples=5000, seed=3, backend=b, chunk=c)
                for b, c in (("numba", None), ("numba", 333), ("numpy", 1000))]
     for other in results[1:]:

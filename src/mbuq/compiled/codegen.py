@@ -311,7 +311,8 @@ def _solve_lines(k: int, a: str, b: str, x: str, negate: bool, factor: bool = Tr
                 f"{x}0 = {sign}{b}0 * inv"]
     if k == 2:
         lines = [f"det = {a}0_0 * {a}1_1 - {a}0_1 * {a}1_0", "inv = 1.0 / det",
-                 f"nrm = ({a}0_0 * {a}0_0 + {a}0_1 * {a}0_1) * ({a}1_0 * {a}1_0 + {a}1_1 * {a}1_1)",
+                 f"nrm = ({a}0_0 * {a}0_0 + {a}0_1 * {a}0_1) * "
+                 f"({a}1_0 * {a}1_0 + {a}1_1 * {a}1_1)",
                  "if not (det * det >= singular_tol2 * nrm):", "    bad = True"]
         if negate:  # the numpy path's Newton step, written out
             return lines + [f"{x}0 = ({a}0_1 * {b}1 - {a}1_1 * {b}0) * inv",
@@ -415,8 +416,9 @@ def _assemble(problem, stages, table_names, k, n_random, n_q, timed, coefficient
                        f"    g_S{m}, g_C{m} = rotate(g_S{m}, g_C{m}, d)", "else:",
                        f"    arg = {arg}", f"    g_S{m} = math.sin(arg)",
                        f"    g_C{m} = math.cos(arg)"]
-        step = "abs(du0)" if k == 1 else "max(" + ", ".join(f"abs(du{i})" for i in range(k)) + ")"
-        size = "abs(g_u0)" if k == 1 else "max(" + ", ".join(f"abs(g_u{i})" for i in range(k)) + ")"
+        step, size = ("abs(du0)", "abs(g_u0)") if k == 1 else (
+            "max(" + ", ".join(f"abs(du{i})" for i in range(k)) + ")",
+            "max(" + ", ".join(f"abs(g_u{i})" for i in range(k)) + ")")
         newton += [f"if {step} <= tol * max(1.0, {size}):", "    converged = True", "    break"]
         inner += ["converged = False", "for it in range(max_iter):"] + _indent(newton, 1)
         inner += ["if not converged:", "    ok = False", "    break"]

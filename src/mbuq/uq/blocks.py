@@ -107,7 +107,8 @@ class Design:
 
     def generators(self, block: Block) -> list:
         """The block's generators, one per random variable (random design)."""
-        return [np.random.default_rng(np.random.SeedSequence(self.seed, spawn_key=(block.index, j)))
+        return [np.random.default_rng(np.random.SeedSequence(self.seed,
+                                                             spawn_key=(block.index, j)))
                 for j in range(len(self.distributions))]
 
     def draw(self, generators, size: int) -> list:
