@@ -39,9 +39,19 @@ __all__ = ["galerkin", "projected_newton", "MAX_ITER"]
 
 #: Newton iteration budget of the intrusive methods, per time step.
 MAX_ITER = 50
+#: Largest cost (n_terms·k)²·n_nodes of forming the block Jacobian densely; above
+#: it the Galerkin systems are solved matrix-free by preconditioned GMRES.
+DENSE_BUDGET = 2e8
+#: GMRES relative residual for Newton steps (inexact Newton: the residual itself is exact)
+#: and for the final velocity and acceleration systems (the preconditioned residual
+#: stagnates near 1e-13 on these systems, so asking for less than ~1e-11 only burns
+#: restarts).
+NEWTON_RTOL = 1e-10
+LINEAR_RTOL = 1e-11
 
 
-def galerkin(problem, *, order: int = 3, tol: float = TOL, max_iter: int = MAX_ITER, **unused):
+def galerkin(problem, *, order: int = 3, tol: float = TOL, max_iter: int = MAX_ITER,
+             truncation: str = "total", q: float | None = None, **unused):
     """Intrusive stochastic Galerkin propagation; see the module docstring.
 
     Parameters
@@ -54,23 +64,27 @@ def galerkin(problem, *, order: int = 3, tol: float = TOL, max_iter: int = MAX_I
         ``max|ΔU| ≤ tol · max(1, max|U|)`` (the thesis's 1e-9).
     max_iter : int
         Iteration budget per time step.
+    truncation, q : optional
+        Multi-index set of the basis (``"total"``, ``"tensor"``, ``"hyperbolic"``
+        with q-norm ``q``); see :class:`mbuq.pce.Basis`.
 
     Returns
     -------
     PropagationResult
     """
-    return _run(problem, order, tol, max_iter, "galerkin", _galerkin_step)
+    return _run(problem, order, tol, max_iter, "galerkin", _galerkin_step, truncation, q)
 
 
 def projected_newton(problem, *, order: int = 3, tol: float = TOL, max_iter: int = MAX_ITER,
-                     **unused):
+                     truncation: str = "total", q: float | None = None, **unused):
     """The thesis's projected Newton scheme; parameters as in :func:`galerkin`."""
-    return _run(problem, order, tol, max_iter, "projected-newton", _projected_step)
+    return _run(problem, order, tol, max_iter, "projected-newton", _projected_step,
+                truncation, q)
 
 
-def _run(problem, order, tol, max_iter, method, step):
+def _run(problem, order, tol, max_iter, method, step, truncation, q):
     start = time.perf_counter()
-    setup = SpectralSetup.build(problem, order)
+    setup = SpectralSetup.build(problem, order, truncation=truncation, q=q)
     nodes = setup.node_solution()  # assembly check everywhere, and the initial iterate
     sm = problem.symbolic
     u_idx, v_idx = sm.u_index, sm.v_index
@@ -129,22 +143,73 @@ def _outputs(kern, q, qd, qdd, S):
     return z, zd, zdd
 
 
-def _block_jacobian(setup, jac_u):
-    """``J[(l, c), (m, i)] = Σ_k P[l, k] Φ_u[k, c, i] Λ_m(ζ_k)``, shape (N k, N k)."""
-    n_terms, k = setup.basis.n_terms, jac_u.shape[-1]
-    blocks = np.einsum("lq,qci,qm->lcmi", setup.projector, jac_u, setup.design, optimize=True)
-    return blocks.reshape(n_terms * k, n_terms * k)
+class _GalerkinOperator:
+    """The block operator ``X ↦ ⟨Φ_u X(ζ), Λ_l⟩ / c_l²`` at the current iterate.
+
+    ``J[(l, c), (m, i)] = Σ_k P[l, k] Φ_u[k, c, i] Λ_m(ζ_k)``. Small systems form
+    it densely and solve it directly. Large ones (many terms, many nodes) never
+    form it: GMRES applies it through the nodes, ``P @ (Φ_u ⊙ (D @ X))``, at
+    ``O(n_nodes · n_terms · k)`` per product instead of ``O(n_nodes · (n_terms k)²)``
+    to build, preconditioned by the mean Jacobian ``E[Φ_u]`` on every block
+    (the mean-based preconditioner of stochastic Galerkin methods).
+    """
+
+    def __init__(self, setup, jac_u):
+        self.setup = setup
+        self.jac_u = jac_u
+        n_terms, k = setup.basis.n_terms, jac_u.shape[-1]
+        self.shape = (n_terms, k)
+        self.dense = (n_terms * k) ** 2 * setup.n_nodes <= DENSE_BUDGET
+        if self.dense:
+            blocks = np.einsum("lq,qci,qm->lcmi", setup.projector, jac_u, setup.design,
+                               optimize=True)
+            self.matrix = blocks.reshape(n_terms * k, n_terms * k)
+        else:
+            self.mean_jacobian = np.tensordot(setup.grid.weights, jac_u, axes=(0, 0))
+
+    def apply(self, X: np.ndarray) -> np.ndarray:
+        values = np.einsum("qci,qi->qc", self.jac_u, self.setup.at_nodes(X))
+        return self.setup.project(values)
+
+    def solve(self, rhs: np.ndarray, t: float, what: str, rtol: float) -> np.ndarray:
+        if self.dense:
+            try:
+                x = np.linalg.solve(self.matrix, rhs.reshape(-1))
+            except np.linalg.LinAlgError:
+                raise _singular(what, t) from None
+            return x.reshape(rhs.shape)
+        return self._gmres(rhs, t, what, rtol)
+
+    def _gmres(self, rhs, t, what, rtol):
+        from scipy.sparse.linalg import LinearOperator, gmres
+
+        size = rhs.size
+        try:
+            inverse_mean = np.linalg.inv(self.mean_jacobian)
+        except np.linalg.LinAlgError:
+            raise _singular(what, t) from None
+        shape = self.shape
+        A = LinearOperator((size, size), matvec=lambda x: self.apply(x.reshape(shape)).ravel())
+        M = LinearOperator((size, size), matvec=lambda x: (x.reshape(shape) @ inverse_mean.T).ravel())
+        b = rhs.ravel()
+        x, info = gmres(A, b, M=M, rtol=rtol, atol=0.0, restart=50, maxiter=4)
+        # GMRES stops on the preconditioned residual; near machine precision it may
+        # stagnate there while the true residual is already small enough.
+        residual = np.linalg.norm(A @ x - b) / max(np.linalg.norm(b), np.finfo(float).tiny)
+        if (info != 0 and residual > 100 * rtol) or not np.all(np.isfinite(x)):
+            raise ConvergenceError(
+                f"GMRES on the Galerkin {what} system did not converge at t={t:.6g} s "
+                f"(relative residual {residual:.1e}); the mechanism may be near a singular "
+                "configuration"
+            )
+        return x.reshape(shape)
 
 
-def _solve_block(J, rhs, t, what):
-    try:
-        x = np.linalg.solve(J, rhs.reshape(-1))
-    except np.linalg.LinAlgError:
-        raise SingularConfigurationError(
-            f"the Galerkin {what} system is singular at t={t:.6g} s: the mechanism is at "
-            "or near a singular configuration somewhere in the parameter support"
-        ) from None
-    return x.reshape(rhs.shape)
+def _singular(what, t):
+    return SingularConfigurationError(
+        f"the Galerkin {what} system is singular at t={t:.6g} s: the mechanism is at "
+        "or near a singular configuration somewhere in the parameter support"
+    )
 
 
 def _converged(dU, U, tol):
@@ -166,8 +231,8 @@ def _galerkin_step(setup, kern, U, v, vd, vdd, u_idx, v_idx, n, tol, max_iter, t
         for its in range(1, max_iter + 1):
             q = _assemble(setup.at_nodes(U), v, u_idx, v_idx, n)
             residual = setup.project(kern.phi.numpy(q, S))
-            J = _block_jacobian(setup, kern.phi_u.numpy(q, S))
-            dU = _solve_block(J, -residual, t, "position")
+            J = _GalerkinOperator(setup, kern.phi_u.numpy(q, S))
+            dU = J.solve(-residual, t, "position", NEWTON_RTOL)
             U = U + dU
             if not np.all(np.isfinite(U)):
                 raise _not_converged("galerkin", t, its, dU)
@@ -179,12 +244,12 @@ def _galerkin_step(setup, kern, U, v, vd, vdd, u_idx, v_idx, n, tol, max_iter, t
     if not k:
         empty = np.zeros((setup.basis.n_terms, 0))
         return U, empty, empty, its
-    J = _block_jacobian(setup, kern.phi_u.numpy(q, S))
+    J = _GalerkinOperator(setup, kern.phi_u.numpy(q, S))
     jac_v = kern.phi_v.numpy(q, S)
-    Ud = _solve_block(J, setup.project(-np.einsum("qcr,qr->qc", jac_v, vd)), t, "velocity")
+    Ud = J.solve(setup.project(-np.einsum("qcr,qr->qc", jac_v, vd)), t, "velocity", LINEAR_RTOL)
     qd = _assemble(setup.at_nodes(Ud), vd, u_idx, v_idx, n)
     rhs = -(kern.gamma.numpy(q, qd, S) + np.einsum("qcr,qr->qc", jac_v, vdd))
-    Udd = _solve_block(J, setup.project(rhs), t, "acceleration")
+    Udd = J.solve(setup.project(rhs), t, "acceleration", LINEAR_RTOL)
     return U, Ud, Udd, its
 
 

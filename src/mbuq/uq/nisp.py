@@ -6,9 +6,9 @@ values found there:
 
 - ``nisp``: Gauss quadrature nodes, then ``r_i = Σ_k w_k f(ζ_k) Λ_i(ζ_k) / c_i²``.
   By default the grid is the one the intrusive methods integrate with
-  (:func:`mbuq.pce.algebra.projection_grid`: ``2p + 1`` nodes per variable,
-  exact to degree ``4p + 1``), so intrusive and non-intrusive results differ
-  by the method alone. ``nodes=n`` asks for a tensor grid of ``n`` nodes per
+  (:func:`mbuq.uq.spectral.default_grid`: ``2p + 1`` nodes per variable,
+  exact to degree ``4p + 1``, or a Smolyak grid for many variables), so
+  intrusive and non-intrusive results differ by the method alone. ``nodes=n`` asks for a tensor grid of ``n`` nodes per
   variable instead (``p + 1`` is the classical minimum: integrands
   ``f Λ_i`` exact to degree ``2p + 1``), ``quadrature="smolyak"`` for a
   Smolyak grid of level ``level`` (default ``p``, exact to total degree
@@ -26,9 +26,8 @@ import time
 import numpy as np
 
 from ..pce import Basis
-from ..pce.algebra import projection_grid
 from ..pce.quadrature import Grid, smolyak_grid, tensor_grid
-from .spectral import SpectralSetup, check_order
+from .spectral import SpectralSetup, check_order, default_grid
 
 __all__ = ["nisp", "regression", "DEFAULT_OVERSAMPLING"]
 
@@ -37,7 +36,7 @@ DEFAULT_OVERSAMPLING = 3.0
 
 
 def nisp(problem, *, order: int = 3, quadrature: str = "tensor", nodes=None, level=None,
-         **unused):
+         truncation: str = "total", q: float | None = None, **unused):
     """Non-intrusive spectral projection; see the module docstring.
 
     Parameters
@@ -52,6 +51,9 @@ def nisp(problem, *, order: int = 3, quadrature: str = "tensor", nodes=None, lev
         ``2 order + 1``).
     level : int, optional
         Smolyak level (default ``order``).
+    truncation, q : optional
+        Multi-index set of the basis (``"total"``, ``"tensor"``, ``"hyperbolic"``
+        with q-norm ``q``); see :class:`mbuq.pce.Basis`.
 
     Returns
     -------
@@ -59,9 +61,9 @@ def nisp(problem, *, order: int = 3, quadrature: str = "tensor", nodes=None, lev
     """
     start = time.perf_counter()
     order = check_order(order)
-    basis = Basis(list(problem.distributions), order)
+    basis = Basis(list(problem.distributions), order, truncation=truncation, q=q)
     if quadrature == "tensor" and nodes is None:
-        grid = projection_grid(basis)
+        grid = default_grid(basis)
     elif quadrature == "tensor":
         if isinstance(nodes, bool) or int(nodes) != nodes or nodes < 1:
             raise ValueError(f"nodes per variable must be a positive integer, got {nodes!r}")
@@ -74,7 +76,7 @@ def nisp(problem, *, order: int = 3, quadrature: str = "tensor", nodes=None, lev
 
 
 def regression(problem, *, order: int = 3, oversampling: float = DEFAULT_OVERSAMPLING,
-               seed=None, **unused):
+               seed=None, truncation: str = "total", q: float | None = None, **unused):
     """Least-squares polynomial chaos on random design points; see the module docstring.
 
     Parameters
@@ -97,7 +99,7 @@ def regression(problem, *, order: int = 3, oversampling: float = DEFAULT_OVERSAM
         raise ValueError(f"oversampling must be >= 1 point per term, got {oversampling!r}")
     if seed is None:
         seed = int(np.random.SeedSequence().entropy % 2**32)
-    basis = Basis(list(problem.distributions), order)
+    basis = Basis(list(problem.distributions), order, truncation=truncation, q=q)
     count = math.ceil(oversampling * basis.n_terms)
     germ = basis.sample_germ(count, np.random.default_rng(seed))
     # Placeholder weights: _from_points replaces the quadrature projector by the

@@ -82,6 +82,8 @@ def propagate(problem, method: str | None = None, **options) -> PropagationResul
     handler = METHODS.get(method)
     if handler is None:
         raise ValueError(f"unknown method {method!r}; expected one of {sorted(METHODS)}")
+    if method != "monte-carlo" and options.get("order") is None:
+        options["order"] = problem.analysis.get("order", DEFAULT_ORDER)
     start = time.perf_counter()
     prepare(problem)
     prepared = time.perf_counter() - start

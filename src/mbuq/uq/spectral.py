@@ -12,15 +12,33 @@ import numpy as np
 from ..errors import AssemblyError, ConvergenceError, SingularConfigurationError
 from ..kinematics import Status, solve
 from ..pce import Basis, PolynomialChaos
-from ..pce.quadrature import Grid
+from ..pce.quadrature import Grid, smolyak_grid, tensor_grid
 from .quantities import QuantitySet
 from .result import LEVELS, PropagationResult, QuantityResult
 
-__all__ = ["SpectralSetup", "check_order", "failure_message"]
+__all__ = ["SpectralSetup", "check_order", "default_grid", "failure_message"]
 
 #: Problems with at most this many bounded random variables also probe the
 #: corners of the parameter support for assembly (2^d extra deterministic solves).
 MAX_CORNER_VARIABLES = 10
+#: Largest tensor grid of the PCE methods before they switch to a Smolyak grid.
+MAX_TENSOR_NODES = 20_000
+
+
+def default_grid(basis: Basis) -> Grid:
+    """The quadrature grid of the PCE methods' inner products on ``basis``.
+
+    A tensor Gauss grid with ``2 p_j + 1`` nodes in variable ``j`` (``p_j``
+    its highest degree), exact to degree ``4 p_j + 1``; beyond
+    ``MAX_TENSOR_NODES`` nodes (many random variables), a Smolyak grid of
+    level ``P + 1``, exact to total degree ``2P + 3`` — enough for integrands
+    ``Φ Λ_l`` in which Φ is up to cubic in the expansions, at a node count that
+    grows polynomially, not exponentially, with the number of variables.
+    """
+    counts = 2 * basis.max_degrees + 1
+    if np.prod(counts.astype(float)) <= MAX_TENSOR_NODES:
+        return tensor_grid(basis.distributions, counts)
+    return smolyak_grid(basis.distributions, basis.order + 1)
 
 
 def check_order(order) -> int:
@@ -63,18 +81,20 @@ class SpectralSetup:
     quantities: QuantitySet
 
     @classmethod
-    def build(cls, problem, order: int, grid: Grid | None = None, basis: Basis | None = None):
-        """Set up ``problem`` at ``order`` on ``grid`` (default: the basis's projection grid)."""
+    def build(cls, problem, order: int, grid: Grid | None = None, basis: Basis | None = None,
+              truncation: str = "total", q: float | None = None):
+        """Set up ``problem`` at ``order`` on ``grid`` (default: :func:`default_grid`).
+
+        ``truncation`` and ``q`` choose the multi-index set when no ``basis`` is given.
+        """
         if not problem.random_variables:
             raise ValueError(
                 f"problem {problem.name!r} has no random variables: nothing to propagate"
             )
         order = check_order(order)
-        basis = basis or Basis(list(problem.distributions), order)
+        basis = basis or Basis(list(problem.distributions), order, truncation=truncation, q=q)
         if grid is None:
-            from ..pce.algebra import projection_grid
-
-            grid = projection_grid(basis)
+            grid = default_grid(basis)
         design = basis.evaluate(grid.nodes)
         projector = (design * grid.weights[:, None]).T / basis.norms[:, None]
         parameters = problem.parameter_values(basis.to_physical(grid.nodes))
