@@ -54,8 +54,7 @@ from scipy.integrate import solve_ivp
 from ..errors import ConvergenceError
 from ..pce import Basis, PolynomialChaos
 from ..pce.algebra import projection_grid
-from ..pce.quadrature import smolyak_grid, tensor_grid
-from ..uq.spectral import check_order
+from ..uq.spectral import check_order, quadrature_grid
 from .closed_form import plant_motion
 from .result import pce_result
 from .simulate import SOLVER, ClosedLoopModel, simulate
@@ -235,16 +234,7 @@ def nisp(problem, *, order: int = 3, controller_model=None, quadrature: str = "t
     start = time.perf_counter()
     setting = _setting(problem, controller_model)
     basis = _basis(problem, order)
-    if quadrature == "tensor" and nodes is None:
-        grid = projection_grid(basis)
-    elif quadrature == "tensor":
-        if isinstance(nodes, bool) or int(nodes) != nodes or nodes < 1:
-            raise ValueError(f"nodes per variable must be a positive integer, got {nodes!r}")
-        grid = tensor_grid(basis.distributions, int(nodes))
-    elif quadrature == "smolyak":
-        grid = smolyak_grid(basis.distributions, order if level is None else int(level))
-    else:
-        raise ValueError(f"unknown quadrature {quadrature!r}; expected 'tensor' or 'smolyak'")
+    grid = quadrature_grid(basis, quadrature, nodes, level, default=projection_grid)
     design = basis.evaluate(grid.nodes)
     projector = (design * grid.weights[:, None]).T / basis.norms[:, None]
     plant = problem.parameter_values(basis.to_physical(grid.nodes))

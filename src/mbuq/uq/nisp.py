@@ -26,8 +26,8 @@ import time
 import numpy as np
 
 from ..pce import Basis
-from ..pce.quadrature import Grid, smolyak_grid, tensor_grid
-from .spectral import SpectralSetup, check_order, default_grid
+from ..pce.quadrature import Grid
+from .spectral import SpectralSetup, check_order, quadrature_grid
 
 __all__ = ["nisp", "regression", "DEFAULT_OVERSAMPLING"]
 
@@ -62,16 +62,7 @@ def nisp(problem, *, order: int = 3, quadrature: str = "tensor", nodes=None, lev
     start = time.perf_counter()
     order = check_order(order)
     basis = Basis(list(problem.distributions), order, truncation=truncation, q=q)
-    if quadrature == "tensor" and nodes is None:
-        grid = default_grid(basis)
-    elif quadrature == "tensor":
-        if isinstance(nodes, bool) or int(nodes) != nodes or nodes < 1:
-            raise ValueError(f"nodes per variable must be a positive integer, got {nodes!r}")
-        grid = tensor_grid(basis.distributions, int(nodes))
-    elif quadrature == "smolyak":
-        grid = smolyak_grid(basis.distributions, order if level is None else int(level))
-    else:
-        raise ValueError(f"unknown quadrature {quadrature!r}; expected 'tensor' or 'smolyak'")
+    grid = quadrature_grid(basis, quadrature, nodes, level)
     return _from_points(problem, basis, grid, "nisp", start, extra={"quadrature": grid.kind})
 
 

@@ -16,7 +16,7 @@ from ..pce.quadrature import Grid, smolyak_grid, tensor_grid
 from .quantities import QuantitySet
 from .result import LEVELS, PropagationResult, QuantityResult
 
-__all__ = ["SpectralSetup", "check_order", "default_grid", "failure_message"]
+__all__ = ["SpectralSetup", "check_order", "default_grid", "quadrature_grid", "failure_message"]
 
 #: Problems with at most this many bounded random variables also probe the
 #: corners of the parameter support for assembly (2^d extra deterministic solves).
@@ -39,6 +39,21 @@ def default_grid(basis: Basis) -> Grid:
     if np.prod(counts.astype(float)) <= MAX_TENSOR_NODES:
         return tensor_grid(basis.distributions, counts)
     return smolyak_grid(basis.distributions, basis.order + 1)
+
+
+def quadrature_grid(basis: Basis, quadrature: str = "tensor", nodes=None, level=None,
+                    default=default_grid) -> Grid:
+    """The grid a user asked for by name: ``"tensor"`` with ``nodes`` per variable
+    (``None``: ``default(basis)``) or ``"smolyak"`` of ``level`` (default the order)."""
+    if quadrature == "tensor" and nodes is None:
+        return default(basis)
+    if quadrature == "tensor":
+        if isinstance(nodes, bool) or int(nodes) != nodes or nodes < 1:
+            raise ValueError(f"nodes per variable must be a positive integer, got {nodes!r}")
+        return tensor_grid(basis.distributions, int(nodes))
+    if quadrature == "smolyak":
+        return smolyak_grid(basis.distributions, basis.order if level is None else int(level))
+    raise ValueError(f"unknown quadrature {quadrature!r}; expected 'tensor' or 'smolyak'")
 
 
 def check_order(order) -> int:
