@@ -60,6 +60,12 @@ def test_block_seeds_are_spawned_children():
         np.testing.assert_allclose(drawn, expected, rtol=1e-15)
 
 
+def test_random_design_of_many_variables():
+    # n ** N_u overflows 64 bits here; only a grid needs it.
+    design = Design([mbuq.Uniform(0.0, 1.0)] * 20, 20_000, seed=1, grid=False)
+    assert design.total == 20_000 and len(plan(design.total, 1000)) == 20
+
+
 def test_ordered_merge_counts_each_block_once():
     merged = []
     merge = OrderedMerge(3, lambda r: merged.append(r.index))

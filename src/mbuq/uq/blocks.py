@@ -91,9 +91,10 @@ class Design:
         self.n, self.seed, self.grid = int(n), int(seed), bool(grid)
         n_random = len(self.distributions)
         self.total = self.n**n_random if grid else self.n
-        # Place values of the index digits, first variable slowest.
-        self.strides = np.array([self.n ** (n_random - 1 - j) for j in range(n_random)],
-                                dtype=np.int64)
+        # Place values of the grid's index digits, first variable slowest (a random
+        # design has none: n ** N_u need not fit in 64 bits there).
+        self.strides = np.array([self.n ** (n_random - 1 - j) if grid else 1
+                                 for j in range(n_random)], dtype=np.int64)
         self._values = None
 
     @property
