@@ -171,8 +171,11 @@ def test_product_is_the_projection_of_the_product(data):
     # 2P + 1 nodes per variable integrate x·y·Λ_k (degree 3P) exactly.
     rule = mbuq.pce.tensor_grid(BASIS.distributions, 2 * BASIS.order + 1)
     exact = project(lambda z: x(z) * y(z), BASIS, quadrature=rule, space="germ")
-    # Rounding only: relative to the size of the result.
-    np.testing.assert_array_less(l2_distance(x * y, exact), 1e-11 * l2_size(exact) + 1e-300)
+    # Rounding only: relative to the size of the result, or of the factors when the
+    # projection of the product vanishes (orthogonal factors leave ~1e-16 noise).
+    factors = np.abs(x.coefficients).max(axis=0) * np.abs(y.coefficients).max(axis=0)
+    np.testing.assert_array_less(l2_distance(x * y, exact),
+                                 1e-11 * (l2_size(exact) + factors) + 1e-300)
     # x**2 (pseudo-spectral) and x*x (Galerkin) agree: both exact projections.
     np.testing.assert_array_less(l2_distance(x**2, x * x), 1e-11 * l2_size(x * x) + 1e-300)
     # x**3 is the exact projection of the cube (its rule is exact to degree 4P + 1).
