@@ -140,3 +140,17 @@ def test_pce_table_and_json(capsys):
     document = json.loads(capsys.readouterr().out)
     assert document["method"] == "galerkin" and document["order"] == 2
     assert len(document["results"]["position"]["theta2"]["coefficients"]) == 3
+
+
+def test_truncation_flags(capsys):
+    assert main(["run", str(EXAMPLES / "fourbar_2d.toml"), "--order", "4",
+                 "--truncation", "hyperbolic", "--q", "0.5", "--json", "-"]) == EXIT_OK
+    document = json.loads(capsys.readouterr().out)
+    # q = 0.5 at order 4 keeps the 9 univariate terms and the (1,1) interaction: 10 of 15
+    assert document["terms"] == 10
+    assert main(["run", str(EXAMPLES / "fourbar_2d.toml"), "--truncation", "hyperbolic"]) \
+        == EXIT_USAGE
+    assert "needs --q" in capsys.readouterr().err
+    assert main(["run", str(EXAMPLES / "fourbar_2d.toml"), "--truncation", "hyperbolic",
+                 "--q", "1.5"]) == EXIT_USAGE
+    assert "0 < q <= 1" in capsys.readouterr().err

@@ -109,6 +109,11 @@ def _add_run(sub) -> None:
                    help="propagation method (default: the file's, else galerkin)")
     p.add_argument("--order", type=_count_type(0, "a non-negative integer"),
                    help="PCE order (default: the file's, else 3)")
+    p.add_argument("--truncation", choices=("total", "tensor", "hyperbolic"),
+                   help="PCE multi-index set (default total order); hyperbolic needs --q")
+    p.add_argument("--q", type=float, metavar="Q",
+                   help="q-norm of the hyperbolic truncation, 0 < Q <= 1 (smaller drops "
+                   "more interaction terms; for many random parameters)")
     p.add_argument("--samples", type=_count_type(1, "a positive integer"),
                    help="Monte Carlo samples; with --grid, samples per random variable "
                    "(default: the file's, else 10000)")
@@ -176,6 +181,11 @@ def _cmd_run(args) -> int:
     else:
         options["order"] = args.order if args.order is not None else \
             problem.analysis.get("order", DEFAULT_ORDER)
+        if args.truncation == "hyperbolic" and args.q is None:
+            print("mbuq: error: --truncation hyperbolic needs --q (0 < Q <= 1)", file=sys.stderr)
+            return EXIT_USAGE
+        if args.truncation is not None:
+            options.update(truncation=args.truncation, q=args.q)
     try:
         result = propagate(problem, method, **options)
     except ValueError as exc:
@@ -331,6 +341,12 @@ def main(argv=None) -> int:
         print(f"mbuq: error: {exc}", file=sys.stderr)
         # A missing optional dependency is a usage problem (install it or pick another option).
         return EXIT_USAGE if isinstance(exc, (ValueError, ImportError)) else EXIT_FAILED
+    except BrokenPipeError:
+        # The reader went away (e.g. `mbuq run ... | head`): stop quietly, as Unix tools do.
+        import os
+
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 1
 
 
 if __name__ == "__main__":  # pragma: no cover
