@@ -68,3 +68,17 @@ def test_unassemblable_nominal_exits_3(tmp_path, capsys):
     assert main(["check", str(path)]) == 3
     captured = capsys.readouterr()
     assert "NO_ASSEMBLY" in captured.err and "nan" in captured.out
+
+
+def test_check_control_problem_prints_dynamics_and_closed_loop(capsys):
+    from pathlib import Path
+
+    from mbuq.cli import main as cli_main
+
+    path = Path(__file__).resolve().parents[1] / "examples" / "two_link_ctc.toml"
+    assert cli_main(["check", str(path)]) == 0
+    out = capsys.readouterr().out
+    assert "Equations of motion" in out and "[theta2, theta2] = l2**2*m2/3 + l2**2*mp" in out
+    assert "actuated" in out and "Nominal closed loop" in out
+    # e(0) from the file shows in the first row of the closed loop
+    assert "0.05" in out

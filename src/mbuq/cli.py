@@ -58,6 +58,8 @@ def _cmd_check(args) -> int:
     from .io.summary import describe_derivation, describe_problem, describe_solution
 
     problem = load(args.file)
+    if problem.is_control:
+        return _check_control(problem, args)
     result = problem.solve()
     if args.json:
         print(json.dumps(result.to_dict(), indent=1))
@@ -75,6 +77,33 @@ def _cmd_check(args) -> int:
             print(describe_solution(result, result.time.size - 1))
     if not result.all_ok:
         print(f"mbuq: error: nominal solution failed: {result.failures}", file=sys.stderr)
+        return EXIT_FAILED
+    return EXIT_OK
+
+
+def _check_control(problem, args) -> int:
+    import json
+
+    import numpy as np
+
+    from .control.simulate import simulate
+    from .io.summary import describe_closed_loop, describe_control, describe_problem
+
+    loop = simulate(problem, problem.nominal_parameters)
+    finite = all(np.all(np.isfinite(a)) for a in (loop.q, loop.qd, loop.force))
+    if args.json:
+        print(json.dumps({"time": loop.time.tolist(), "q": loop.q[0].tolist(),
+                          "qd": loop.qd[0].tolist(), "error": loop.error[0].tolist(),
+                          "force": loop.force[0].tolist(),
+                          "coordinates": list(problem.coordinate_names)}, indent=1))
+    else:
+        print(describe_problem(problem))
+        print()
+        print(describe_control(problem))
+        print()
+        print(describe_closed_loop(problem, loop))
+    if not finite:
+        print("mbuq: error: the nominal closed loop is not finite", file=sys.stderr)
         return EXIT_FAILED
     return EXIT_OK
 

@@ -7,7 +7,8 @@ import sympy
 
 from ..kinematics.result import Status
 
-__all__ = ["describe_problem", "describe_derivation", "describe_solution"]
+__all__ = ["describe_problem", "describe_derivation", "describe_solution", "describe_control",
+           "describe_closed_loop"]
 
 
 def _num(x) -> str:
@@ -47,7 +48,10 @@ def describe_problem(problem) -> str:
     lines.append("")
     lines.append(f"Coordinates ({len(problem.coordinates)}):")
     for c in problem.coordinates:
-        if c.driven:
+        if problem.is_control:
+            lines.append(f"  {c.name}: actuated, desired q_d(t) = "
+                         f"{_value(problem.dynamics.trajectory[problem.coordinates.index(c)])}")
+        elif c.driven:
             lines.append(f"  {c.name}: driven, value = {_value(c.value)}, velocity = "
                          f"{_value(c.velocity)}, acceleration = {_value(c.acceleration)}")
         else:
@@ -61,6 +65,10 @@ def describe_problem(problem) -> str:
         lines.append(f"Outputs ({len(problem.outputs)}):")
         lines.extend(f"  {e.name} = {e.text}" for e in problem.outputs)
     lines.append("")
+    if problem.is_control:
+        lines.append(f"Degrees of freedom: {len(problem.coordinates)}, all actuated "
+                     "(computed torque control)")
+        return "\n".join(lines + _analysis_lines(problem))
     chain = "open chain" if problem.is_open_chain else "closed chain"
     lines.append(f"Degrees of freedom: {len(problem.coordinates)} coordinates - "
                  f"{len(problem.constraints)} constraints = {problem.dof} ({chain}; driven: "
@@ -69,10 +77,13 @@ def describe_problem(problem) -> str:
     if problem.motion is not None:
         m = problem.motion
         lines.append(f"Motion: t from {_num(m.start)} s to {_num(m.stop)} s, {m.steps} points")
-    if problem.analysis:
-        lines.append("Analysis defaults: " + ", ".join(f"{k} = {v!r}"
-                                                       for k, v in problem.analysis.items()))
-    return "\n".join(lines)
+    return "\n".join(lines + _analysis_lines(problem))
+
+
+def _analysis_lines(problem) -> list:
+    if not problem.analysis:
+        return []
+    return ["Analysis defaults: " + ", ".join(f"{k} = {v!r}" for k, v in problem.analysis.items())]
 
 
 def _matrix(title: str, matrix, rows, cols) -> list:
@@ -118,4 +129,40 @@ def describe_solution(result, index=0) -> str:
     status = np.asarray(result.status)[at]
     lines.append(f"  status: {Status(int(status)).reason}; Newton-Raphson iterations: "
                  f"{int(np.asarray(result.iterations)[at])}")
+    return "\n".join(lines)
+
+
+def describe_control(problem) -> str:
+    """Equations of motion M(q) q̈ + N(q, q̇) = f and the controller of a control problem."""
+    model = problem.dynamics_model
+    control = problem.control
+    names = problem.coordinate_names
+    lines = ["Equations of motion M(q) q'' + N(q, q') = f (Lagrange), q' written <name>_dot:"]
+    lines += _matrix("M", model.mass_matrix, names, names)
+    lines.append("  N:")
+    lines += [f"    [{r}] = {_expr(model.bias_vector[i])}" for i, r in enumerate(names)]
+    lines.append("")
+    lines.append(f"Controller: {control.law}, f = M(q)(q_d'' - w) + N(q, q'), "
+                 "w = -Kd e' - Kp e" + (" - Ki int(e)" if control.integral else "")
+                 + ", e = q_d - q")
+    for label, gains in (("Kp", control.kp), ("Kd", control.kd), ("Ki", control.ki)):
+        if label != "Ki" or control.integral:
+            lines.append(f"  {label} = [{', '.join(_num(g) for g in gains)}]")
+    lines.append(f"  e(0) = [{', '.join(_num(e) for e in control.initial_error)}]; "
+                 f"controller model: {control.controller_model}")
+    lines.append(f"  time: {_num(control.start)} s to {_num(control.stop)} s, "
+                 f"{control.steps} points")
+    return "\n".join(lines)
+
+
+def describe_closed_loop(problem, loop) -> str:
+    """Nominal closed-loop motion and driving forces at the first and last time points."""
+    lines = ["Nominal closed loop (SI units: rad or m, per s; forces N or N m):",
+             f"  {'name':<12} {'t':>8} {'position':>16} {'velocity':>16} {'error':>16} "
+             f"{'force':>16}"]
+    for j in (0, loop.time.size - 1):
+        for i, name in enumerate(problem.coordinate_names):
+            lines.append(f"  {name:<12} {_num(loop.time[j]):>8} {_num(loop.q[0, j, i]):>16} "
+                         f"{_num(loop.qd[0, j, i]):>16} {_num(loop.error[0, j, i]):>16} "
+                         f"{_num(loop.force[0, j, i]):>16}")
     return "\n".join(lines)
