@@ -29,7 +29,8 @@ def test_check_prints_problem_dof_jacobian_and_solution(capsys):
 @pytest.mark.parametrize("path", EXAMPLES, ids=lambda p: p.stem)
 def test_check_every_example(path, capsys):
     assert main(["check", str(path)]) == 0
-    assert "Nominal solution" in capsys.readouterr().out
+    out = capsys.readouterr().out
+    assert "Nominal closed loop" in out if "_ctc" in path.stem else "Nominal solution" in out
 
 
 def test_check_json(capsys):
