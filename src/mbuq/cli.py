@@ -178,6 +178,7 @@ def _cmd_run(args) -> int:
     import time
 
     from .io import load
+    from .io.atomic import write_atomically
     from .uq.propagate import DEFAULT_METHOD, DEFAULT_ORDER, propagate
     from .report.tables import format_result
 
@@ -233,7 +234,7 @@ def _cmd_run(args) -> int:
         sys.stdout.write(document + "\n")
     else:
         if args.json is not None:
-            _write_atomically(args.json, document + "\n")
+            write_atomically(args.json, document + "\n")
         if not args.quiet:
             print(format_result(result))
     if args.report is not None:
@@ -246,25 +247,6 @@ def _cmd_run(args) -> int:
             print("mbuq: note: --report writes figures for control problems; for kinematics "
                   "see 'mbuq study'", file=sys.stderr)
     return EXIT_OK
-
-
-def _write_atomically(path: str, text: str) -> None:
-    """Write ``text`` to ``path`` through a temporary file in the same folder and a
-    rename, so a reader never sees a partial file."""
-    import os
-    import tempfile
-
-    folder = os.path.dirname(os.path.abspath(path))
-    handle, temporary = tempfile.mkstemp(dir=folder, prefix=f".{os.path.basename(path)}.",
-                                         suffix=".tmp")
-    try:
-        with os.fdopen(handle, "w", encoding="utf-8") as stream:
-            stream.write(text)
-        os.replace(temporary, path)
-    except BaseException:
-        if os.path.exists(temporary):
-            os.unlink(temporary)
-        raise
 
 
 def _add_study(sub) -> None:

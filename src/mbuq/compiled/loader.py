@@ -25,6 +25,7 @@ import threading
 from pathlib import Path
 
 from ..errors import BackendError
+from ..io.atomic import write_atomically
 
 __all__ = ["load", "cache_dir"]
 
@@ -52,19 +53,6 @@ def cache_dir() -> Path:
                        f"{', '.join(str(c) for c in candidates)}); set MBUQ_CACHE_DIR")
 
 
-def _write(path: Path, text: str) -> None:
-    """Write through a temporary file and a rename: concurrent writers (Dask workers)
-    never expose a partial module."""
-    handle, temporary = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(handle, "w", encoding="utf-8") as stream:
-            stream.write(text)
-        os.replace(temporary, path)
-    except BaseException:
-        if os.path.exists(temporary):
-            os.unlink(temporary)
-        raise
-
 
 def load(code):
     """The imported module of a :class:`~mbuq.compiled.codegen.KernelCode` (compiled on
@@ -80,7 +68,7 @@ def load(code):
         except OSError:
             current = None
         if current != code.source:
-            _write(path, code.source)
+            write_atomically(path, code.source)
         spec = importlib.util.spec_from_file_location(name, path)
         module = importlib.util.module_from_spec(spec)
         sys.modules[name] = module  # numba's cache resolves functions through their module
