@@ -1,11 +1,13 @@
 """mbuq run on control problems: JSON shape, methods, figures."""
 
 import json
+from pathlib import Path
 
 import pytest
 
+import mbuq
 from mbuq.cli import main
-from mbuq.report.control import coordinate_units
+from mbuq.model.units import coordinate_units
 
 SCARA = "examples/scara_ctc.toml"
 
@@ -59,4 +61,10 @@ def test_run_refuses_kinematic_only_methods(capsys):
 @pytest.mark.parametrize("name, unit", [("theta1", "rad"), ("d3", "m"), ("x", "m"),
                                         ("phi", "rad"), ("delta", "rad")])
 def test_units_by_joint_name(name, unit):
-    assert coordinate_units([name])[name] == unit
+    assert coordinate_units(names=[name])[name] == unit
+
+
+def test_units_of_the_scara_joints_from_their_names_and_energies():
+    problem = mbuq.load(Path(__file__).resolve().parents[1] / "examples" / "scara_ctc.toml")
+    units = coordinate_units(problem)
+    assert units == {"theta1": "rad", "theta2": "rad", "d3": "m", "theta4": "rad"}

@@ -10,31 +10,22 @@ control problem (levels ``position``, ``error``, ``force``) and writes PNG files
   motion is random (the ``nominal`` controller; in the ``plant`` setting the
   error is deterministic and shown as a line).
 
-Units follow the Denavit–Hartenberg naming habit: a coordinate named ``d``,
-``s``, ``x``, ``y`` or ``z`` followed by a digit (``d3``) or alone is a
-prismatic joint (m, force in N); every other one is revolute (rad, torque in
-N·m). Pass ``units`` to override.
+Units come from :func:`mbuq.model.units.coordinate_units` (names, then the
+use of each coordinate in the energies); pass ``units`` to override.
 """
 
 from __future__ import annotations
 
-import re
 from pathlib import Path
 
 import numpy as np
 
-__all__ = ["plot_control", "coordinate_units"]
+from ..model.units import coordinate_units, force_unit
 
-_PRISMATIC = re.compile(r"^[dsxyz](\d.*)?$")
-
-
-def coordinate_units(names) -> dict:
-    """``{name: "m" | "rad"}`` by the naming habit of the module docstring."""
-    return {n: "m" if _PRISMATIC.match(n) else "rad" for n in names}
-
+__all__ = ["plot_control"]
 
 def _force_unit(unit: str) -> str:
-    return "N" if unit == "m" else "N·m"
+    return force_unit(unit) or "N·m"
 
 
 def _label(name: str) -> str:
@@ -91,7 +82,7 @@ def plot_control(result, outdir, problem=None, units=None, dpi: int = 120) -> li
     out = Path(outdir)
     out.mkdir(parents=True, exist_ok=True)
     names = list(result.results["position"])
-    units = {**coordinate_units(names), **(units or {})}
+    units = {**coordinate_units(problem, names), **(units or {})}
     t = np.asarray(result.time, dtype=float)
     n = len(names)
     written = []
