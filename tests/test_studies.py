@@ -165,6 +165,20 @@ def test_motion_study_drops_deterministic_quantities_and_plots_over_time(tmp_pat
     assert "max over time" in doc["relative_error"]
 
 
+def test_control_study_drops_round_off_levels_and_checks_only_studied_quantities():
+    # Every level studied (no `levels=`): the joint motion is deterministic in the plant
+    # setting, and theta4 starts on its trajectory, so its tracking error is solver
+    # tolerance (mean ~1e-12 rad, std ~1e-17) in the reference and exactly 0 in Galerkin.
+    # It must not be studied as a random quantity (it gave a relative error of 1 at
+    # every order), nor enter the reference's self-check.
+    ctc = mbuq.load(EXAMPLES / "scara_ctc.toml")
+    s = run_study(ctc, [1, 2], "none", exact_max_nodes=300)
+    assert list(s.levels) == ["force"]
+    assert "theta4" in s.deterministic["error"]
+    assert s.pce_runs[1].max_error("std") < 1e-8
+    assert s.reference.check is not None and s.reference.check < 1e-3
+
+
 def test_cli_study_writes_outputs_and_validates_flags(tmp_path, capsys):
     file = str(EXAMPLES / "fourbar_1d.toml")
     out = tmp_path / "s"

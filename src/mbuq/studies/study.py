@@ -215,6 +215,8 @@ class Reference:
     result: object
     check: float | None = None
     check_description: str = ""
+    #: The lower-order run ``check`` is measured against (exact reference only).
+    check_result: object = None
 
 
 @dataclass(eq=False)
@@ -393,9 +395,8 @@ def _reference(problem, spec, max_order, grid, seed, progress, max_nodes=EXACT_M
         check_desc = (f"largest relative difference to NISP order {check_order}, "
                       f"{check_nodes} nodes per variable: an estimate of the reference's "
                       "own error")
-        ref = Reference("exact", desc, result, None, check_desc)
-        ref.check = _max_difference(result, check)
-        return ref
+        # ``check`` is measured in run_study, over the studied quantities only.
+        return Reference("exact", desc, result, None, check_desc, check)
     if kind == "monte-carlo":
         result = _propagate(problem, "monte-carlo", samples=arg, grid=grid, seed=seed + 1000,
                             progress=progress)
@@ -405,11 +406,12 @@ def _reference(problem, spec, max_order, grid, seed, progress, max_nodes=EXACT_M
     return Reference(spec, f"{kind}, order {arg}", result)
 
 
-def _max_difference(result, other):
+def _max_difference(result, other, levels):
+    """Largest relative difference of ``other`` to ``result`` over the studied quantities."""
     worst = None
-    for level, quantities in result.results.items():
-        for name, q in quantities.items():
-            o = other[level, name]
+    for level, names in levels.items():
+        for name in names:
+            q, o = result[level, name], other[level, name]
             for stat in STATISTICS:
                 e = relative_error(getattr(o, stat), getattr(q, stat), stat, q.mean)
                 if e is not None:
@@ -497,6 +499,8 @@ def run_study(problem, orders, samples, method="galerkin", grid=False, reference
             raise StudyError(f"levels {unknown} not in the results; available: "
                              f"{list(ref.result.results)}")
         levels = {lv: names for lv, names in levels.items() if lv in levels_wanted}
+    if ref.check_result is not None:
+        ref.check = _max_difference(ref.result, ref.check_result, levels)
 
     runs = []
     for order in orders:
@@ -526,12 +530,19 @@ def _random_quantities(reference):
 
     A driven joint with a random offset is random in position but not in
     velocity: its std there is round-off, and neither tables nor figures
-    should present round-off as a result.
+    should present round-off as a result. The round-off floor is
+    ``DETERMINISTIC_STD`` times the largest mean magnitude of the whole level,
+    not only of the quantity itself: a tracking error that is identically zero
+    (a joint started on its trajectory) has a mean of solver-tolerance size
+    (1e-12 rad) and a std of 1e-17, which is no random quantity either.
     """
     levels, deterministic = {}, {}
     for level, quantities in reference.results.items():
+        scale = max((float(np.max(np.abs(np.asarray(q.mean, float)))) if np.size(q.mean)
+                     else 0.0) for q in quantities.values()) if quantities else 0.0
         keep = [name for name, q in quantities.items()
-                if relative_error(q.std, q.std, "std", q.mean) is not None]
+                if relative_error(q.std, q.std, "std", np.maximum(
+                    np.abs(np.asarray(q.mean, float)), scale)) is not None]
         if keep:  # a level with nothing random (a control problem's joint motion) is left out
             levels[level] = tuple(keep)
         deterministic[level] = tuple(n for n in quantities if n not in keep)
