@@ -58,6 +58,17 @@ def test_units(text, value):
     assert float(parse(text)) == pytest.approx(value, rel=1e-15)
 
 
+@pytest.mark.parametrize(
+    "text, value",
+    [("1e-3", 1e-3), ("2.5E-3", 2.5e-3), ("1e3", 1e3), (".5e1", 5.0), ("3.0e+2", 300.0),
+     ("1.e-2", 1e-2), ("2*1e-2 + 1e-3", 0.021)],
+)
+def test_scientific_notation_is_a_number_not_a_unit(text, value):
+    # "1e-3" once backtracked to the number "1" followed by the "unit" "e".
+    assert float(parse(text)) == pytest.approx(value, rel=1e-15)
+    assert float(parse_expression(text, {"e": sympy.Symbol("e")})) == pytest.approx(value, rel=1e-15)
+
+
 def test_units_inside_expressions():
     expr = parse("30 deg + 10 deg*sin(t)")
     assert sympy.simplify(expr - (sympy.pi / 6 + sympy.pi / 18 * sympy.sin(t))) == 0

@@ -75,9 +75,11 @@ _MAX_DIGITS = 300
 
 # A number literal, not glued to a preceding name (so "x2 deg" is not "2 deg"),
 # followed by a word: the word is a unit. Keywords are left alone so that
-# "1 if x else 2" reaches the whitelist and is refused there.
+# "1 if x else 2" reaches the whitelist and is refused there. The number is
+# matched whole (atomic group, possessive exponent): otherwise "1e-3" would
+# backtrack to the number "1" followed by the "unit" "e".
 _NUMBER_UNIT = re.compile(
-    r"(?<![\w.])((?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?)\s*([A-Za-z][A-Za-z0-9_]*)"
+    r"(?<![\w.])((?>\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?+)\s*([A-Za-z][A-Za-z0-9_]*)"
 )
 
 # Human names of refused syntax, for messages.
