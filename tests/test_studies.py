@@ -151,6 +151,33 @@ def test_every_figure_is_written(written, study):
         assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 10_000
 
 
+def test_accuracy_figure_labels_never_overlap():
+    # PCE orders with the same error and nearly the same time (the control study's mean,
+    # at the reference's ODE-tolerance floor) share one label instead of printing over
+    # each other; a narrow log axis labels only powers of ten.
+    pytest.importorskip("matplotlib")
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from mbuq.report.study_figures import _annotate_points, _whole_decades
+
+    fig, ax = plt.subplots(layout="constrained")
+    t, e = [1.30e-2, 1.36e-2, 1.56e-2, 1.0], [5.9e-11, 5.9e-11, 6.0e-11, 1e-3]
+    ax.plot(t, e)
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    _whole_decades(ax)
+    fig.draw_without_rendering()
+    _annotate_points(ax, t, e, ["order 1", "order 2", "order 3", "MC 1e3"], "k")
+    texts = sorted(a.get_text() for a in ax.texts)
+    assert texts == ["1e3", "P1, P2, P3"]
+    lo, hi = ax.get_xlim()
+    assert np.log10(lo) == int(np.log10(lo)) and np.log10(hi) == int(np.log10(hi))
+    plt.close(fig)
+
+
 def test_motion_study_drops_deterministic_quantities_and_plots_over_time(tmp_path):
     scara = mbuq.load(EXAMPLES / "scara_kinematics.toml")
     s = run_study(scara, [1, 2], "3", grid=True, reference="nisp:4")

@@ -227,8 +227,49 @@ def error_time_figure(study, level, path):
     return _save(fig, path)
 
 
+def _whole_decades(ax):
+    """Log axes from one power of ten to another, with only those labelled: an axis
+    spanning under two decades otherwise labels its minor ticks ("2×10⁻³ 3×10⁻³ …"),
+    which print over each other.
+    """
+    from matplotlib.ticker import NullFormatter
+
+    for axis, get, set_ in ((ax.xaxis, ax.get_xlim, ax.set_xlim),
+                            (ax.yaxis, ax.get_ylim, ax.set_ylim)):
+        lo, hi = get()
+        if lo > 0 and hi > lo:
+            set_(10.0 ** np.floor(np.log10(lo)), 10.0 ** np.ceil(np.log10(hi)))
+        axis.set_minor_formatter(NullFormatter())
+
+
+#: Points closer than this on the figure (pixels) share one label.
+LABEL_MERGE_PX = 14
+
+
+def _annotate_points(ax, t, e, labels, color):
+    """Label each point ("P3", "1e6"); points that (nearly) coincide on the figure get
+    one joint label ("P1, P3"), so that labels never print over each other.
+    """
+    xy = ax.transData.transform(np.column_stack([t, e]))
+    clusters = []  # [indices], in the order of the runs
+    for i, p in enumerate(xy):
+        for cluster in clusters:
+            if np.min(np.hypot(*(xy[cluster] - p).T)) < LABEL_MERGE_PX:
+                cluster.append(i)
+                break
+        else:
+            clusters.append([i])
+    for k, cluster in enumerate(clusters):
+        text = ", ".join(labels[i].replace("order ", "P").replace("MC ", "") for i in cluster)
+        i = cluster[int(np.argmax(xy[cluster, 0]))]  # label beside the rightmost point
+        # Alternate above/below so the labels of neighbouring points do not touch.
+        ax.annotate(text, (t[i], e[i]), textcoords="offset points",
+                    xytext=(5, 5 if k % 2 == 0 else -11), fontsize=7, color=color)
+
+
 def accuracy_time_figure(study, path):
     fig, axes = _figure(1, 2, height=3.6)
+    annotations = []
     groups = [(study.pce_runs, f"PCE ({study.method})", "tab:blue", "o"),
               (study.mc_runs, "Monte Carlo", "tab:orange", "s")]
     for ax, stat in zip(axes[0], STATISTICS):
@@ -239,19 +280,19 @@ def accuracy_time_figure(study, path):
                 continue
             t, e, labels = zip(*pts)
             ax.plot(t, _floor(e), marker=marker, color=color, label=label)
-            for i, (ti, ei, lab) in enumerate(zip(t, _floor(e), labels)):
-                # Alternate above/below so the labels of neighbouring points do not touch.
-                ax.annotate(lab.replace("order ", "P").replace("MC ", ""), (ti, ei),
-                            textcoords="offset points", xytext=(5, 5 if i % 2 == 0 else -11),
-                            fontsize=7, color=color)
+            annotations.append((ax, t, _floor(e), labels, color))
         ax.set_xscale("log")
         ax.margins(x=0.2, y=0.12)  # room for the labels of the end points
         ax.set_yscale("log")
+        _whole_decades(ax)
         ax.set_xlabel("wall time [s]")
         ax.set_ylabel(f"largest rel. error of {stat} [–]")
         ax.set_title(f"{stat}: worst quantity and level", fontsize=9)
         ax.grid(True, which="major", alpha=0.3)
         ax.legend(fontsize=8, loc="lower right")  # Monte Carlo sits top right, PCE left
+    fig.draw_without_rendering()  # final limits and layout, for the pixel distances
+    for ax, t, e, labels, color in annotations:
+        _annotate_points(ax, t, e, labels, color)
     fig.suptitle(_title(study, "accuracy against computation time (lower left is better)"),
                  fontsize=10)
     return _save(fig, path)
