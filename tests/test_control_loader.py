@@ -127,6 +127,8 @@ def test_multiline_energies():
     ("b = 0.02", "theta_dot = 0.02", "parameters.theta_dot: 'theta_dot' is the velocity of "
                                       "coordinate 'theta'"),
     ("steps = 11", "steps = 1", "c.toml: time.steps = 1: expected an integer >= 2"),
+    ("steps = 11", "steps = 100000000000",
+     "c.toml: time.steps = 100000000000: at most 1000000 time points are accepted"),
     ("stop = 1.0", "stop = -1.0", "stop must exceed start"),
     ("[time]", "[motion]\nt = { start = 0.0, stop = 1.0, steps = 3 }\n[time]",
      "c.toml: [motion]: a control problem takes its time grid from [time]"),

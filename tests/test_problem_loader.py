@@ -291,6 +291,10 @@ def test_errors_are_value_errors():
          'stop = 1 }\n', "motion.t = {'start': 0, 'stop': 1}: expected exactly the keys"),
         ('[coordinates]\nx = { driven = true, value = "t" }\n[motion]\nt = { start = 0, '
          'stop = 1, steps = 1 }\n', "motion.t.steps = 1: expected an integer >= 2"),
+        # a grid too large to allocate is refused by the loader, not by a MemoryError later
+        ('[coordinates]\nx = { driven = true, value = "t" }\n[motion]\nt = { start = 0, '
+         'stop = 1, steps = 100000000000 }\n',
+         "motion.t.steps = 100000000000: at most 1000000 time points are accepted"),
         ('[coordinates]\nx = { driven = true, value = "t" }\n[motion]\nt = { start = 1, '
          'stop = 0, steps = 5 }\n', "stop must exceed start"),
         ('[coordinates]\nx = { driven = true, value = "t" }\n[motion]\ntime = 1\n',

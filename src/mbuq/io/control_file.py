@@ -15,7 +15,7 @@ import sympy
 
 from ..model.dynamics import CONTROLLER_MODELS, LAWS, ControlSpec, Dynamics
 from ..model.expressions import parse_value
-from ..model.problem import Coordinate, Problem, TimeGrid
+from ..model.problem import MAX_TIME_STEPS, Coordinate, Problem, TimeGrid
 
 __all__ = ["CONTROL_SECTIONS", "control_problem", "refuse_control_sections"]
 
@@ -246,6 +246,8 @@ def _time(loader):
     if isinstance(steps, bool) or not isinstance(steps, int) or steps < 2:
         raise loader.err("time.steps", steps, "expected an integer >= 2 (number of time points, "
                                               "both ends included)")
+    if steps > MAX_TIME_STEPS:
+        raise loader.err("time.steps", steps, f"at most {MAX_TIME_STEPS} time points are accepted")
     if not stop > start:
         raise loader.err("[time]", raw, f"stop must exceed start, got start={start}, stop={stop}")
     return start, stop, steps

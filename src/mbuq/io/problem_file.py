@@ -24,6 +24,7 @@ from ..model.problem import (
     Equation,
     Parameter,
     Problem,
+    MAX_TIME_STEPS,
     RandomVariable,
     TimeGrid,
 )
@@ -383,6 +384,9 @@ class _Loader:
         if isinstance(steps, bool) or not isinstance(steps, int) or steps < 2:
             raise self.err("motion.t.steps", steps, "expected an integer >= 2 (number of time "
                                                     "points, both ends included)")
+        if steps > MAX_TIME_STEPS:
+            raise self.err("motion.t.steps", steps, f"at most {MAX_TIME_STEPS} time points "
+                                                    "are accepted")
         if not stop > start:
             raise self.err("motion.t", grid, f"stop must exceed start, got start={start}, "
                                              f"stop={stop}")

@@ -102,6 +102,12 @@ class Equation:
     expr: sympy.Expr
 
 
+#: Most time points a file's ``[motion]`` or ``[time]`` grid may ask for. Far above any
+#: mechanism's need (the examples use ~200); beyond it arrays of one sample's motion alone
+#: would take gigabytes, and the loader refuses the file instead of failing in numpy.
+MAX_TIME_STEPS = 1_000_000
+
+
 @dataclass(frozen=True)
 class TimeGrid:
     """The ``[motion]`` time grid: ``steps`` points from ``start`` to ``stop`` (s), ends
