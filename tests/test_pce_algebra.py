@@ -420,11 +420,54 @@ def test_no_plain_array():
 
 def test_unsupported_operations_return_not_implemented():
     with pytest.raises(TypeError):
-        np.sort(np.stack([X, X]))
-    with pytest.raises(TypeError):
         np.add(X, X, out=np.zeros(1))
     with pytest.raises(TypeError):
         hash(X)
+    with pytest.raises(TypeError, match="no implementation found"):
+        np.linalg.inv(np.stack([np.stack([X, X]), np.stack([X, X])]))
+
+
+@pytest.mark.parametrize(
+    "operation",
+    [np.max, np.min, np.amax, np.sort, np.argsort, np.argmax, np.median, np.round,
+     lambda v: np.clip(v, 0.0, 1.0), lambda v: np.percentile(v, 50),
+     lambda v: np.isclose(v, 1.0), np.any, np.unique],
+)
+def test_order_based_array_functions_raise(operation):
+    with pytest.raises(RandomCollapseError, match="order-based"):
+        operation(np.stack([X, X]))
+
+
+def test_in_place_operators_rebind_and_never_write_into_shared_coefficients():
+    v = np.stack([X, PolynomialChaos.variable(BASIS, 1)])
+    before = v.coefficients.copy()
+    values = v(POINTS)
+    a = v[0]  # a view of v's coefficients
+    a += 1.0
+    a *= v[1]
+    a -= 2.0
+    a /= 4.0
+    a **= 2
+    np.testing.assert_array_equal(v.coefficients, before)  # v untouched
+    expected = ((values[:, 0] + 1.0) * values[:, 1] - 2.0) / 4.0
+    # a*v[1] is a product of degree-1 terms, exact on the order-4 basis; **2 of
+    # degree 2 is exact too (pseudo-spectral rule exact to 4p + 1).
+    close(a(POINTS), expected**2, np.abs(expected).max() ** 2)
+    m = np.ones((2, 2))
+    w = v
+    w @= m
+    close(w(POINTS), values @ m, np.abs(values).max() * 2)
+    # An element of a random array can be updated through indexing (get, add, set).
+    v[0] += 1.0
+    close(v(POINTS)[:, 0], values[:, 0] + 1.0, np.abs(values).max() + 1)
+
+
+def test_out_arguments_are_refused_with_a_message():
+    with pytest.raises(RandomCollapseError, match="plain ndarray"):
+        a = np.zeros(2)
+        a += X
+    with pytest.raises(TypeError, match="out= is not supported"):
+        np.add(X, 1.0, out=X)
 
 
 def test_mixing_bases_raises_naming_both():

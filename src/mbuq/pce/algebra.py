@@ -151,7 +151,9 @@ def apply_ufunc(ufunc, method, inputs, kwargs):
             f"np.{name} is order-based and undefined for random quantities; "
             "apply it to .mean or to samples instead"
         )
-    if method != "__call__" or kwargs.get("out") is not None or kwargs.get("where", True) is not True:
+    if kwargs.get("out") is not None:
+        _refuse_out(name, kwargs["out"])
+    if method != "__call__" or kwargs.get("where", True) is not True:
         return NotImplemented
     if any(not isinstance(v, (PolynomialChaos, np.ndarray, float, int, np.number, list, tuple))
            for v in inputs):
@@ -186,6 +188,20 @@ def apply_ufunc(ufunc, method, inputs, kwargs):
     if name in _SMOOTH_UNARY or name in _SMOOTH_BINARY:
         return _pseudo_spectral(ufunc, inputs, basis)
     return NotImplemented
+
+
+def _refuse_out(name: str, out) -> None:
+    """``out=`` (and so ``a += x`` on an ndarray): a random result has nowhere to go."""
+    targets = out if isinstance(out, tuple) else (out,)
+    if any(not isinstance(t, PolynomialChaos) for t in targets):
+        raise RandomCollapseError(
+            f"np.{name}: a random result cannot be stored in a plain ndarray (out=, or "
+            "'a += x' with an ndarray a); write 'a = a + x', or build the array with np.stack"
+        )
+    raise TypeError(
+        f"np.{name}: out= is not supported for polynomial chaos quantities; assign the "
+        "result instead (in-place operators such as 'x += y' rebind x to a new expansion)"
+    )
 
 
 def _matmul(a, b):
@@ -335,9 +351,27 @@ _FUNCTIONS = {
 }
 
 
+# Array functions that order, select or compare values: undefined for random values.
+_ORDER_BASED_FUNCTIONS = {
+    getattr(np, name) for name in (
+        "max", "min", "amax", "amin", "nanmax", "nanmin", "ptp", "sort", "argsort",
+        "argmax", "argmin", "nanargmax", "nanargmin", "clip", "median", "nanmedian",
+        "percentile", "nanpercentile", "quantile", "nanquantile", "partition", "argpartition",
+        "round", "around", "fix", "unique", "searchsorted", "isclose", "allclose",
+        "array_equal", "array_equiv", "any", "all", "nonzero", "count_nonzero",
+        "argwhere", "flatnonzero", "lexsort", "piecewise", "select",
+    ) if hasattr(np, name)
+}
+
+
 def apply_function(func, types, args, kwargs):
     """``__array_function__`` of :class:`PolynomialChaos`: the table above, else NotImplemented."""
     handler = _FUNCTIONS.get(func)
     if handler is None:
+        if func in _ORDER_BASED_FUNCTIONS:
+            raise RandomCollapseError(
+                f"np.{func.__name__} is order-based and undefined for random quantities; "
+                "apply it to .mean or to samples instead"
+            )
         return NotImplemented
     return handler(*args, **kwargs)

@@ -257,6 +257,28 @@ class PolynomialChaos(NDArrayOperatorsMixin):
 
     __hash__ = None
 
+    # -- in-place operators rebind -----------------------------------------------
+    # ``x += y`` makes a new expansion and binds it to ``x``; it never writes into
+    # coefficients that other expansions may share (an indexed element ``v[0]`` is a
+    # view of ``v``, unlike numpy's scalar copy, so writing would change ``v`` too).
+    def __iadd__(self, other):
+        return self + other
+
+    def __isub__(self, other):
+        return self - other
+
+    def __imul__(self, other):
+        return self * other
+
+    def __itruediv__(self, other):
+        return self / other
+
+    def __ipow__(self, other):
+        return self**other
+
+    def __imatmul__(self, other):
+        return self @ other
+
     # -- numpy protocols ------------------------------------------------------
     def __array_ufunc__(self, ufunc, method, *inputs, **kwargs):
         from .algebra import apply_ufunc
