@@ -261,3 +261,10 @@ def test_smolyak_merges_coincident_nodes():
 def test_smolyak_rejects_negative_level():
     with pytest.raises(ValueError, match="-1"):
         smolyak_grid(mbuq.Uniform(0, 1), -1)
+
+
+def test_tensor_grid_node_counts_one_or_one_per_variable():
+    grid = tensor_grid([mbuq.Uniform(0, 1), mbuq.Normal(0, 1)], [2, 3])
+    assert grid.n_nodes == 6 and tensor_grid([mbuq.Uniform(0, 1)] * 2, 3).n_nodes == 9
+    with pytest.raises(ValueError, match=r"one per variable \(2\), got \[2, 3, 4\]"):
+        tensor_grid([mbuq.Uniform(0, 1), mbuq.Normal(0, 1)], [2, 3, 4])

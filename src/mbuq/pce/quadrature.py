@@ -76,6 +76,11 @@ def tensor_grid(distributions, n) -> Grid:
         each variable ``j``.
     """
     families = _families(distributions)
+    if np.ndim(n) > 1 or (np.ndim(n) == 1 and len(n) != len(families)):
+        raise ValueError(
+            f"tensor_grid: n must be one node count or one per variable ({len(families)}), "
+            f"got {n!r}"
+        )
     counts = np.broadcast_to(np.asarray(n, dtype=int), (len(families),))
     nodes, weights = _tensor([polynomials.gauss(f, int(m)) for f, m in zip(families, counts)])
     return Grid(nodes, weights, "tensor")
