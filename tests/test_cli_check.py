@@ -83,3 +83,21 @@ def test_check_control_problem_prints_dynamics_and_closed_loop(capsys):
     assert "actuated" in out and "Nominal closed loop" in out
     # e(0) from the file shows in the first row of the closed loop
     assert "0.05" in out
+
+
+def test_singular_nominal_configuration_names_reason_and_values(tmp_path, capsys):
+    path = tmp_path / "singular.toml"
+    path.write_text("""
+[parameters]
+L = 2.0
+[coordinates]
+a = { driven = true, value = 0.3 }
+b = { guess = 0.1 }
+c = { guess = 0.2 }
+[constraints]
+c1 = "b + c - a"
+c2 = "2*b + 2*c - 2*a"
+""")
+    assert main(["check", str(path)]) == 3
+    err = capsys.readouterr().err
+    assert "singular configuration" in err and "L=2" in err

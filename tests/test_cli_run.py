@@ -154,3 +154,8 @@ def test_truncation_flags(capsys):
     assert main(["run", str(EXAMPLES / "fourbar_2d.toml"), "--truncation", "hyperbolic",
                  "--q", "1.5"]) == EXIT_USAGE
     assert "0 < q <= 1" in capsys.readouterr().err
+
+
+def test_q_without_hyperbolic_is_refused(capsys):
+    assert main(["run", str(EXAMPLES / "fourbar_2d.toml"), "--q", "0.5"]) == EXIT_USAGE
+    assert "needs --truncation hyperbolic" in capsys.readouterr().err

@@ -276,3 +276,8 @@ def test_basis_construction_errors():
     with pytest.raises(ValueError, match="order"):
         as_basis([mbuq.Uniform(0, 1)])
     assert as_basis([mbuq.Uniform(0, 1)], 2) == basis
+
+
+def test_q_norm_only_with_hyperbolic_truncation():
+    with pytest.raises(ValueError, match="q=0.5 is the q-norm of the hyperbolic truncation"):
+        Basis([mbuq.Uniform(0, 1)] * 2, 2, q=0.5)

@@ -54,8 +54,11 @@ def _add_check(sub) -> None:
 def _cmd_check(args) -> int:
     import json
 
+    import numpy as np
+
     from .io import load
     from .io.summary import describe_derivation, describe_problem, describe_solution
+    from .kinematics import Status
 
     problem = load(args.file)
     if problem.is_control:
@@ -76,7 +79,13 @@ def _cmd_check(args) -> int:
                   "final point:")
             print(describe_solution(result, result.time.size - 1))
     if not result.all_ok:
-        print(f"mbuq: error: nominal solution failed: {result.failures}", file=sys.stderr)
+        bad = np.flatnonzero(~np.atleast_1d(result.ok))
+        reason = Status(int(np.atleast_1d(result.status)[bad[0]])).reason
+        when = f" at t={result.time[bad[0]]:.6g} s" if result.time is not None else ""
+        values = ", ".join(f"{n}={v:.6g}" for n, v in
+                           zip(problem.parameter_names, problem.nominal_parameters))
+        print(f"mbuq: error: the nominal solution fails{when}: {reason} "
+              f"({result.failures}); nominal parameters: {values}", file=sys.stderr)
         return EXIT_FAILED
     return EXIT_OK
 
@@ -213,6 +222,9 @@ def _cmd_run(args) -> int:
             problem.analysis.get("order", DEFAULT_ORDER)
         if args.truncation == "hyperbolic" and args.q is None:
             print("mbuq: error: --truncation hyperbolic needs --q (0 < Q <= 1)", file=sys.stderr)
+            return EXIT_USAGE
+        if args.q is not None and args.truncation != "hyperbolic":
+            print(f"mbuq: error: --q {args.q} needs --truncation hyperbolic", file=sys.stderr)
             return EXIT_USAGE
         if args.truncation is not None:
             options.update(truncation=args.truncation, q=args.q)

@@ -67,6 +67,11 @@ class Basis:
             raise ValueError(
                 f"unknown truncation {truncation!r}; expected one of {list(TRUNCATIONS)}"
             )
+        if q is not None and truncation != "hyperbolic":
+            raise ValueError(
+                f"q={q!r} is the q-norm of the hyperbolic truncation; it has no meaning for "
+                f"truncation={truncation!r} (use truncation='hyperbolic')"
+            )
         self.distributions = tuple(distributions)
         self.order = int(order)
         self.truncation = truncation
