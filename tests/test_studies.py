@@ -222,6 +222,20 @@ def test_cli_study_writes_outputs_and_validates_flags(tmp_path, capsys):
         assert needle in capsys.readouterr().err
 
 
+def test_unwritable_output_exits_2_without_traceback(tmp_path, capsys):
+    # --out below a plain file: a usage error, told before any study runs.
+    blocker = tmp_path / "file"
+    blocker.write_text("")
+    file = str(EXAMPLES / "fourbar_1d.toml")
+    assert main(["study", file, "--orders", "1", "--samples", "none", "--no-figures",
+                 "--out", str(blocker / "out")]) == 2
+    err = capsys.readouterr().err
+    assert "mbuq: error:" in err and "Not a directory" in err and "Traceback" not in err
+    assert main(["reproduce", "--smoke", "--out", str(blocker / "out"),
+                 "--examples", str(EXAMPLES)]) == 2
+    assert "Not a directory" in capsys.readouterr().err
+
+
 def test_reproduce_smoke_end_to_end(tmp_path, capsys):
     # The reduced variant of `mbuq reproduce --quick` (same code path, tiny counts).
     assert main(["reproduce", "--smoke", "--out", str(tmp_path),

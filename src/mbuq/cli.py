@@ -290,11 +290,15 @@ def _add_study(sub) -> None:
 
 
 def _cmd_study(args) -> int:
+    from pathlib import Path
+
     from .io import load
     from .report.study_output import headline_table, write_study
     from .studies.study import run_study
 
     problem = load(args.file)
+    # Before the study, which may run for hours: an unwritable --out fails now.
+    Path(args.out).mkdir(parents=True, exist_ok=True)
     study = run_study(problem, args.orders, args.samples, method=args.method, grid=args.grid,
                       reference=args.reference, seed=args.seed,
                       progress=sys.stderr.isatty(), log=lambda line: print(line, file=sys.stderr))
@@ -370,6 +374,13 @@ def main(argv=None) -> int:
 
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 1
+    except OSError as exc:
+        # An output path that cannot be written (--out, --report, --json): a usage error,
+        # stated without a traceback.
+        where = f" {exc.filename!r}" if exc.filename else ""
+        print(f"mbuq: error: file system error on{where}: {exc.strerror or exc}",
+              file=sys.stderr)
+        return EXIT_USAGE
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -79,7 +79,7 @@ def parse_orders(text) -> list[int]:
                          f"got {text!r}")
     orders = []
     for item in items:
-        if isinstance(item, str) and not item.isdigit():
+        if isinstance(item, str) and not (item.isdigit() and int(item) >= 1):
             raise StudyError(f"--orders: PCE orders are positive integers, got {item!r} "
                              f"in {text!r}")
         order = _integer(item, "--orders")
