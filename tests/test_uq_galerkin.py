@@ -185,3 +185,8 @@ def test_assembly_failure_names_parameter_and_value():
         propagate(problem, "galerkin", order=3)
     message = str(info.value)
     assert "L2=" in message and "cannot be assembled" in message
+    # 7 x 7 Gauss–Legendre nodes: the 2 L2 values 8.98 and 9.40 fail with each of the 7 L1
+    # values; of the 4 corners, the 2 with L2 = 9.5. (Counted apart, not "16 of the 49".)
+    assert "fails at 14 of the 49 quadrature nodes and 2 of the 4 corners" in message
+    with pytest.raises(AssemblyError, match=r"of the 30 design points and 2 of the 4 corners"):
+        propagate(problem, "regression", order=3, seed=1)

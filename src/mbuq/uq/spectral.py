@@ -149,8 +149,11 @@ class SpectralSetup:
         failed = np.flatnonzero(np.any(status != Status.OK, axis=1))
         if failed.size:
             n_corners = 0 if corners is None else corners.shape[0]
-            where = f"{self.n_nodes} quadrature nodes" + (
-                f" and {n_corners} corners of the support" if n_corners else "")
+            points = "design points" if self.grid.kind == "random" else "quadrature nodes"
+            at_nodes = int(np.count_nonzero(failed < self.n_nodes))
+            where = f"{at_nodes} of the {self.n_nodes} {points}" + (
+                f" and {failed.size - at_nodes} of the {n_corners} corners of the support"
+                if n_corners else "")
             raise_failure(self.problem, random, status, failed, where,
                           self.times if self.timed else None)
         if corners is None:
@@ -256,7 +259,7 @@ def raise_failure(problem, random, status, failed, where: str, times) -> None:
     first = status[failed[0]]
     code = Status(int(first[first != Status.OK][0]))
     message = (
-        f"problem {problem.name!r}: the deterministic solve fails at {failed.size} of the "
+        f"problem {problem.name!r}: the deterministic solve fails at "
         f"{where}; a polynomial chaos expansion needs the mechanism to work everywhere in "
         f"the support of {list(problem.random_variable_names)}:\n"
         + failure_message(problem, random, status, failed, times=times)
