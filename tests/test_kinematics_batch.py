@@ -6,6 +6,7 @@ difficult samples to the general path, so values must agree to rounding and
 statuses exactly.
 """
 
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -89,6 +90,30 @@ loop_y = "L1*sin(theta1) + L2*sin(theta2) - L3*sin(theta3)"
     problem = loads(text)
     S = problem.parameter_values(np.array([[2.0], [2.05], [1.95]]))
     _assert_same(solve(problem, S), solve_batch(problem, S))
+
+
+def test_singular_everywhere_fails_without_numpy_warnings():
+    # Redundant constraints: Phi_u is singular for every sample. The NaN that singular
+    # samples carry through the kernels must not surface as numpy RuntimeWarnings
+    # (they did: "invalid value encountered in sin" on stderr of mbuq run).
+    text = """
+[parameters]
+L1 = { distribution = "uniform", low = 1.9, high = 2.1 }
+L2 = 3.0
+[coordinates]
+theta1 = { driven = true, value = "30 deg", velocity = 1.0 }
+theta2 = { guess = "-20 deg" }
+x = { guess = 4.0 }
+[constraints]
+c1 = "L1*cos(theta1) + L2*cos(theta2) - x"
+c2 = "2*L1*cos(theta1) + 2*L2*cos(theta2) - 2*x"
+"""
+    problem = loads(text)
+    S = problem.parameter_values(np.linspace(1.9, 2.1, 16)[:, None])
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", RuntimeWarning)
+        lean = solve_batch(problem, S)
+    assert set(lean.status.ravel()) == {Status.SINGULAR}
 
 
 def test_motion_warm_start_and_shapes():

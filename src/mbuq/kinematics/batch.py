@@ -204,8 +204,12 @@ class BatchSolver:
             drive = kern.drive.function(*s, float(t))
             v, vd, vdd = drive[:r], drive[r:2 * r], drive[2 * r:]
             base = s + list(v) + list(vd)
-            out = self._instant(base, u0, v, vd, vdd, size, s_ok & _finite_rows(drive, size)
-                                & _finite_rows(u0, size))
+            # Samples that go singular or non-finite carry NaN through the kernels (numpy
+            # warns on sin(nan) and the like); they are flagged and re-solved by the
+            # general solver below, so the warnings are noise.
+            with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+                out = self._instant(base, u0, v, vd, vdd, size,
+                                    s_ok & _finite_rows(drive, size) & _finite_rows(u0, size))
             u, ud, udd, z, zd, zdd, fast_ok, it = out
             # Fill the arrays (driven coordinates broadcast from floats where constant).
             for col, i in enumerate(u_idx):
