@@ -1,6 +1,8 @@
 """`mbuq run`: table, JSON to stdout and to a file, exit statuses, dropped failures."""
 
 import json
+import os
+import stat
 from pathlib import Path
 
 import pytest
@@ -66,6 +68,10 @@ def test_json_to_a_file_and_quiet(tmp_path, capsys):
     document = json.loads(target.read_text())
     assert set(document) == KEYS
     assert [p.name for p in tmp_path.iterdir()] == ["result.json"]  # no temporary left
+    # the mode an ordinary open() gives (the umask's), not mkstemp's private 0600
+    umask = os.umask(0o022)
+    os.umask(umask)
+    assert stat.S_IMODE(target.stat().st_mode) == 0o666 & ~umask
     # without --quiet the table is printed as well
     assert main(["run", FOURBAR, *MC, "--json", str(target)]) == EXIT_OK
     assert "theta3" in capsys.readouterr().out
