@@ -20,7 +20,8 @@ variable (``p_j`` its highest degree), exact for integrands of degree
 and cosines of the expansions); with that grid their aliasing error is far
 below the truncation error of the expansion at the same order, so the result
 is the Galerkin solution to the accuracy that matters. The grid falls back to
-a Smolyak grid of level ``2P`` when the tensor grid would exceed 20 000 nodes.
+a Smolyak grid of level ``P + 1`` (:func:`mbuq.uq.spectral.default_grid`) when the
+tensor grid would exceed 20 000 nodes.
 Outputs ``Z = Ψ(q; s)`` and random driven coordinates are projected with the
 same grid.
 """
