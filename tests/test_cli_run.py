@@ -165,3 +165,25 @@ def test_truncation_flags(capsys):
 def test_q_without_hyperbolic_is_refused(capsys):
     assert main(["run", str(EXAMPLES / "fourbar_2d.toml"), "--q", "0.5"]) == EXIT_USAGE
     assert "needs --truncation hyperbolic" in capsys.readouterr().err
+
+
+def test_ctrl_c_exits_130_without_traceback_or_file(tmp_path, capsys, monkeypatch):
+    import mbuq.uq.propagate
+
+    def interrupted(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(mbuq.uq.propagate, "propagate", interrupted)
+    target = tmp_path / "result.json"
+    assert main(["run", FOURBAR, *MC, "--json", str(target)]) == 130
+    captured = capsys.readouterr()
+    assert "interrupted" in captured.err and "Traceback" not in captured.err
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_note_on_ignored_monte_carlo_flags(capsys):
+    assert main(["run", FOURBAR, "--samples", "10", "--quiet"]) == EXIT_OK
+    assert "--samples applies to --method monte-carlo; ignored for galerkin" in \
+        capsys.readouterr().err
+    assert main(["run", FOURBAR, "--samples", "10", "--grid", "--quiet"]) == EXIT_OK
+    assert "--samples, --grid apply to" in capsys.readouterr().err

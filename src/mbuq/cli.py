@@ -16,6 +16,7 @@ from .errors import MbuqError
 EXIT_OK = 0
 EXIT_USAGE = 2
 EXIT_FAILED = 3
+EXIT_INTERRUPTED = 130
 
 
 class _Parser(argparse.ArgumentParser):
@@ -208,7 +209,8 @@ def _cmd_run(args) -> int:
                                         ("--executor", args.executor),
                                         ("--workers", args.workers)) if value]
     if mc_only and not monte_carlo:
-        print(f"mbuq: note: {', '.join(mc_only)} apply to --method monte-carlo; ignored for "
+        verb = "applies" if len(mc_only) == 1 else "apply"
+        print(f"mbuq: note: {', '.join(mc_only)} {verb} to --method monte-carlo; ignored for "
               f"{method}", file=sys.stderr)
     options = {"seed": args.seed}
     if monte_carlo:
@@ -368,6 +370,11 @@ def main(argv=None) -> int:
         print(f"mbuq: error: {exc}", file=sys.stderr)
         # A missing optional dependency is a usage problem (install it or pick another option).
         return EXIT_USAGE if isinstance(exc, (ValueError, ImportError)) else EXIT_FAILED
+    except KeyboardInterrupt:
+        # Ctrl-C: no traceback; --json PATH is written only after a complete run, so no
+        # partial file is left. 128 + SIGINT, as shells report it.
+        print("\nmbuq: interrupted", file=sys.stderr)
+        return EXIT_INTERRUPTED
     except BrokenPipeError:
         # The reader went away (e.g. `mbuq run ... | head`): stop quietly, as Unix tools do.
         import os
