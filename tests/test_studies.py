@@ -204,6 +204,10 @@ def test_control_study_drops_round_off_levels_and_checks_only_studied_quantities
     assert "theta4" in s.deterministic["error"]
     assert s.pce_runs[1].max_error("std") < 1e-8
     assert s.reference.check is not None and s.reference.check < 1e-3
+    # the reference integrates every node with tight tolerances: the order-2 forces' std
+    # error is the truncation's (~2e-10), not the ODE solver's floor (~6e-11 at rtol 1e-10)
+    assert "rtol 1e-12" in s.reference.description
+    assert s.pce_runs[1].max_error("mean") < 1e-11
 
 
 def test_cli_study_writes_outputs_and_validates_flags(tmp_path, capsys):
@@ -250,6 +254,9 @@ def test_reproduce_smoke_end_to_end(tmp_path, capsys):
     # the computed torque study runs when its example exists, else the report says why
     if (EXAMPLES / "scara_ctc.toml").exists() and (tmp_path / "scara_ctc").is_dir():
         assert (tmp_path / "scara_ctc" / "convergence_force.png").is_file()
+        for name in ("trajectories.png", "forces.png", "tracking_error.png"):
+            assert (tmp_path / "scara_ctc" / name).stat().st_size > 10_000
+        assert "(scara_ctc/forces.png)" in report
     else:
         assert "Skipped" in report
     assert "wrote" in capsys.readouterr().out

@@ -173,6 +173,13 @@ def reproduce(out, mode="quick", examples=None, figures=True, log=print, plans=P
             outputs[plan.key] = write_study(
                 study, out / plan.key,
                 figures=("summary" if mode == "smoke" else True) if figures else False)
+            if figures and getattr(problem, "is_control", False):
+                # The control figures of `mbuq run --report` (joint trajectories, force and
+                # tracking-error bands), from the highest PCE order studied.
+                from ..report.control import plot_control
+
+                outputs[plan.key]["figures"] += plot_control(
+                    study.pce_runs[-1].result, out / plan.key, problem)
         except Exception as exc:  # noqa: BLE001 - only the optional study may fail
             if not plan.optional:
                 raise

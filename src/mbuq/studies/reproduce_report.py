@@ -216,6 +216,13 @@ def write_report(out, mode, studies, skipped, plans, elapsed, machine) -> Path:
                   f"![accuracy against wall time]({plan.key}/accuracy_vs_time.png)", ""]
         first = next(iter(study.levels))
         lines += [f"![convergence, {first} level]({plan.key}/convergence_{first}.png)", ""]
+        if (out / plan.key / "forces.png").is_file():
+            best = study.pce_runs[-1]
+            lines += [f"Driving forces along the trajectory, mean ± 1σ and 2σ bands "
+                      f"({study.method}, {best.label}); the joint motion is in "
+                      f"[trajectories.png]({plan.key}/trajectories.png), the tracking error "
+                      f"in [tracking_error.png]({plan.key}/tracking_error.png):", "",
+                      f"![driving forces, mean ± std]({plan.key}/forces.png)", ""]
         figures = sorted(p.name for p in (out / plan.key).glob("*.png"))
         if figures:
             lines += ["All figures: " + ", ".join(f"[{name}]({plan.key}/{name})"

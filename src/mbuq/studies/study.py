@@ -48,6 +48,10 @@ EXACT_NODE_MARGIN = 3
 #: Bound on the exact reference's tensor-grid size (deterministic solves), so a
 #: four-variable problem over a motion stays a few seconds.
 EXACT_MAX_NODES = 30_000
+#: ``solve_ivp`` tolerances of a control problem's exact reference (every node is a
+#: closed-loop simulation; the default rtol 1e-10 would put a floor of ~6e-11 under
+#: every error, the reference's, not the method's). Costs ~10 % more than the default.
+EXACT_CONTROL_SOLVER = {"rtol": 1e-12, "atol": 1e-14}
 #: A standard deviation below this fraction of the quantity's mean magnitude
 #: (or exactly zero) is a deterministic quantity: no relative error.
 DETERMINISTIC_STD = 1e-12
@@ -387,11 +391,15 @@ def _reference(problem, spec, max_order, grid, seed, progress, max_nodes=EXACT_M
     n_random = len(problem.random_variables)
     if kind == "exact":
         order, nodes = exact_reference_settings(n_random, max_order, max_nodes)
-        result = _propagate(problem, "nisp", order=order, nodes=nodes)
+        control = bool(getattr(problem, "is_control", False))
+        tight = {"solver": dict(EXACT_CONTROL_SOLVER)} if control else {}
+        result = _propagate(problem, "nisp", order=order, nodes=nodes, **tight)
         check_order, check_nodes = order - 2, nodes - 2
-        check = _propagate(problem, "nisp", order=check_order, nodes=check_nodes)
+        check = _propagate(problem, "nisp", order=check_order, nodes=check_nodes, **tight)
         desc = (f"exact: tensor Gauss NISP, order {order}, {nodes} nodes per variable "
-                f"({nodes ** n_random} deterministic solves)")
+                f"({nodes ** n_random} deterministic solves"
+                + (f"; closed loop integrated with rtol {EXACT_CONTROL_SOLVER['rtol']:g}, "
+                   f"atol {EXACT_CONTROL_SOLVER['atol']:g}" if control else "") + ")")
         check_desc = (f"largest relative difference to NISP order {check_order}, "
                       f"{check_nodes} nodes per variable: an estimate of the reference's "
                       "own error")
