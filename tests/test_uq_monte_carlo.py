@@ -149,6 +149,25 @@ def test_grid_count_is_n_to_the_number_of_variables():
     assert result.to_dict()["samples"] == 625
 
 
+def test_grid_standard_errors_count_the_values_per_variable():
+    # The n^2 combinations of n draws per variable are not n^2 independent samples: the
+    # grid mean's error is ~ s / sqrt(n) (exact for an additive function), so standard
+    # errors from n^2 understated it ~sqrt(n) times (rms z ~ 15 at n = 300). Exact
+    # reference: closed form, Gauss–Legendre 120 x 120 (tests/reference/fourbar.py).
+    problem = mbuq.load(EXAMPLES / "fourbar_2d.toml")
+    exact = fourbar.moments_2d()
+    n, z = 200, []
+    for seed in range(8):
+        result = monte_carlo(problem, samples=n, seed=seed, grid=True)
+        for level in LEVELS:
+            for name, (mean, std) in exact[level].items():
+                q = result[level, name]
+                np.testing.assert_allclose(q.stderr_mean, q.std / np.sqrt(n), rtol=1e-12)
+                z += [(q.mean - mean) / q.stderr_mean, (q.std - std) / q.stderr_std]
+    z = np.abs(z)
+    assert z.max() < Z999 and 0.3 < np.sqrt(np.mean(z**2)) < 1.5
+
+
 def test_statistics_do_not_depend_on_the_chunk_size_or_workers(fourbar_1d):
     results = [monte_carlo(fourbar_1d, samples=5000, seed=3, chunk=c, workers=w)
                for c, w in ((5000, 1), (1024, 1), (333, 1), (333, 3))]

@@ -406,6 +406,13 @@ def monte_carlo(problem, *, samples=None, seed=None, grid=None, drop_failed=None
         m = moments[level]
         mean, std = np.asarray(m.mean), np.asarray(m.std)
         se_mean, se_std = np.asarray(m.stderr_mean), np.asarray(m.stderr_std)
+        if grid and total > n:
+            # The n^N_u combinations of n draws per variable are not independent samples:
+            # the grid mean's variance is sum_u sigma_u^2 / n^|u| over the ANOVA terms u,
+            # at most sigma^2 / n (equality for additive functions). The standard errors
+            # therefore use the n draws per variable (times the fraction of samples kept),
+            # not the n^N_u runs, which understated them by up to sqrt(n^(N_u - 1)).
+            se_mean, se_std = se_mean * np.sqrt(total / n), se_std * np.sqrt(total / n)
         results[level] = {
             name: QuantityResult(mean=mean[i].copy(), std=std[i].copy(),
                                  stderr_mean=se_mean[i].copy(), stderr_std=se_std[i].copy())
