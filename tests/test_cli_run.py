@@ -187,3 +187,6 @@ def test_note_on_ignored_monte_carlo_flags(capsys):
         capsys.readouterr().err
     assert main(["run", FOURBAR, "--samples", "10", "--grid", "--quiet"]) == EXIT_OK
     assert "--samples, --grid apply to" in capsys.readouterr().err
+    assert main(["run", FOURBAR, *MC, "--order", "2", "--quiet"]) == EXIT_OK
+    assert "--order applies to the polynomial chaos methods; ignored for monte-carlo" in \
+        capsys.readouterr().err

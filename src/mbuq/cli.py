@@ -212,6 +212,13 @@ def _cmd_run(args) -> int:
         verb = "applies" if len(mc_only) == 1 else "apply"
         print(f"mbuq: note: {', '.join(mc_only)} {verb} to --method monte-carlo; ignored for "
               f"{method}", file=sys.stderr)
+    pce_only = [flag for flag, value in (("--order", args.order),
+                                         ("--truncation", args.truncation),
+                                         ("--q", args.q)) if value is not None]
+    if pce_only and monte_carlo:
+        verb = "applies" if len(pce_only) == 1 else "apply"
+        print(f"mbuq: note: {', '.join(pce_only)} {verb} to the polynomial chaos methods; "
+              "ignored for monte-carlo", file=sys.stderr)
     options = {"seed": args.seed}
     if monte_carlo:
         options.update(samples=args.samples, grid=args.grid, drop_failed=args.drop_failed,
