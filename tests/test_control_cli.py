@@ -68,3 +68,18 @@ def test_units_of_the_scara_joints_from_their_names_and_energies():
     problem = mbuq.load(Path(__file__).resolve().parents[1] / "examples" / "scara_ctc.toml")
     units = coordinate_units(problem)
     assert units == {"theta1": "rad", "theta2": "rad", "d3": "m", "theta4": "rad"}
+
+
+def test_unphysical_normal_mass_is_refused_at_the_nodes(tmp_path, capsys):
+    # A normal forearm mass with std 1 kg puts Gauss-Hermite nodes at negative masses,
+    # where M is indefinite; integrating there would average a model that does not exist.
+    text = (Path(__file__).resolve().parents[1] / "examples" / "two_link_ctc.toml").read_text()
+    text = text.replace('m2 = { distribution = "uniform", low = 1.8, high = 2.2 }',
+                        'm2 = { distribution = "normal", mean = 2.0, std = 1.0 }')
+    assert "normal" in text
+    path = tmp_path / "negative_mass.toml"
+    path.write_text(text)
+    for method in ("galerkin", "nisp"):
+        assert main(["run", str(path), "--method", method, "--order", "3", "--quiet"]) == 3
+        err = capsys.readouterr().err
+        assert "not positive definite" in err and "m2=-" in err

@@ -60,3 +60,7 @@ class BackendError(MbuqError, RuntimeError):
 
 class MissingDependencyError(MbuqError, ImportError):
     """An optional dependency (numba, dask) is needed for the requested backend or executor."""
+
+
+class NonPhysicalParameterError(MbuqError, RuntimeError):
+    """Parameter values in the support make the model unphysical (e.g. a negative mass)."""

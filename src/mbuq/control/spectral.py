@@ -51,7 +51,7 @@ import time
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from ..errors import ConvergenceError
+from ..errors import ConvergenceError, NonPhysicalParameterError
 from ..pce import Basis, PolynomialChaos
 from ..pce.algebra import projection_grid
 from ..uq.spectral import check_order, quadrature_grid
@@ -164,12 +164,38 @@ def galerkin(problem, *, order: int = 3, controller_model=None, motion=None, sol
                       extra=extra)
 
 
+def check_inertia(problem, random, plant) -> None:
+    """Refuse plant parameter sets whose mass matrix is not positive definite on q_d(t).
+
+    Quadrature nodes of an unbounded distribution (a normal mass) can lie where the
+    parameter is unphysical; integrating the closed loop there would quietly average
+    a model that does not exist.
+    """
+    model = problem.dynamics_model
+    q_d = model.desired(problem.control.time)[:, 0]                      # (T, n)
+    mass = model.mass.numpy(q_d[None, :, :], plant[:, None, :])          # (K, T, n, n)
+    with np.errstate(invalid="ignore"):
+        eig = np.linalg.eigvalsh(0.5 * (mass + np.swapaxes(mass, -1, -2)))
+    bad = np.flatnonzero(~np.all(eig.min(axis=-1) > 0.0, axis=1))
+    if bad.size:
+        k = int(bad[0])
+        shown = ", ".join(f"{n}={v:.6g}" for n, v in zip(problem.random_variable_names, random[k]))
+        raise NonPhysicalParameterError(
+            f"the mass matrix is not positive definite at {bad.size} of {plant.shape[0]} "
+            f"quadrature nodes, e.g. {shown}: a random parameter reaches unphysical values "
+            "(e.g. a normal mass or length can be negative); use a bounded distribution "
+            "(uniform, beta) or a smaller spread"
+        )
+
+
 def _galerkin_states(problem, basis, setting, solver):
     """Integrate the stochastic Galerkin system of the state coefficients."""
     grid = projection_grid(basis)
     design = basis.evaluate(grid.nodes)                                   # (K, P)
     projector = (design * grid.weights[:, None]).T / basis.norms[:, None]  # (P, K)
-    plant = problem.parameter_values(basis.to_physical(grid.nodes))
+    random = basis.to_physical(grid.nodes)
+    plant = problem.parameter_values(random)
+    check_inertia(problem, random, plant)
     controller = None if setting == "plant" else problem.nominal_parameters
     loop = ClosedLoopModel(problem, plant, controller)
     spec = problem.control
@@ -237,7 +263,9 @@ def nisp(problem, *, order: int = 3, controller_model=None, quadrature: str = "t
     grid = quadrature_grid(basis, quadrature, nodes, level, default=projection_grid)
     design = basis.evaluate(grid.nodes)
     projector = (design * grid.weights[:, None]).T / basis.norms[:, None]
-    plant = problem.parameter_values(basis.to_physical(grid.nodes))
+    random = basis.to_physical(grid.nodes)
+    plant = problem.parameter_values(random)
+    check_inertia(problem, random, plant)
     controller = None if setting == "plant" else problem.nominal_parameters
     loop = simulate(problem, plant, controller, solver=solver)
     coefficients = {level_: np.tensordot(projector, values, axes=(1, 0))
