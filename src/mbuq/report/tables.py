@@ -41,13 +41,20 @@ def _header(result) -> list[str]:
         lines.append(f"over the motion ({t.size} steps, t = {t[0]:g} .. {t[-1]:g} s): mean and "
                      f"std at the final time t = {t[-1]:g} s; max std over the motion "
                      "(use --json for every time step)")
-    lines.append("SI units: rad, m; velocities per s, accelerations per s^2")
+    if "force" in result.results:
+        lines.append("SI units: rad, m; velocities per s; errors as positions; forces N "
+                     "(prismatic joints) or N m (revolute joints)")
+    else:
+        lines.append("SI units: rad, m; velocities per s, accelerations per s^2")
     return lines
 
 
 def _top_sobol(q) -> str:
-    if not q.sobol_total:
-        return ""
+    std = np.atleast_1d(q.std)
+    scale = np.nanmax(np.abs(np.atleast_1d(q.mean))) if np.size(q.mean) else 0.0
+    # A deterministic quantity (std at rounding level) has no meaningful variance split.
+    if not q.sobol_total or not np.nanmax(std, initial=0.0) > 1e-12 * max(scale, 1e-300):
+        return "-"
     best_name, best = None, -np.inf
     for name, value in q.sobol_total.items():
         value = float(np.nanmax(np.atleast_1d(value)))
