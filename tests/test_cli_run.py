@@ -190,3 +190,8 @@ def test_note_on_ignored_monte_carlo_flags(capsys):
     assert main(["run", FOURBAR, *MC, "--order", "2", "--quiet"]) == EXIT_OK
     assert "--order applies to the polynomial chaos methods; ignored for monte-carlo" in \
         capsys.readouterr().err
+
+
+def test_one_sample_is_refused(capsys):
+    assert main(["run", FOURBAR, "--method", "monte-carlo", "--samples", "1"]) == EXIT_USAGE
+    assert "at least 2 samples" in capsys.readouterr().err

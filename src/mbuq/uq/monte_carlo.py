@@ -360,6 +360,9 @@ def monte_carlo(problem, *, samples=None, seed=None, grid=None, drop_failed=None
     start = _time.perf_counter()
     design = Design(problem.distributions, n, seed, grid)
     total = design.total
+    if total < 2:
+        raise ValueError(f"Monte Carlo needs at least 2 samples for a standard deviation, "
+                         f"got samples={n}" + (" (per variable, with grid)" if grid else ""))
     blocks = plan(total, block)
     bar = _Progress(total, sys.stderr.isatty() if progress is None else bool(progress))
     job = BlockJob(problem, design, backend, drop_failed, min(chunk, block))
