@@ -101,3 +101,14 @@ def test_every_family_every_pce_method(spec, dist, method):
         tolerance = 1e-5 if method == "regression" else 1e-9
         np.testing.assert_allclose(q.mean, mean, rtol=tolerance)
         np.testing.assert_allclose(q.std, std, rtol=100 * tolerance)
+
+
+def test_regression_checks_assembly_in_the_tails_of_a_normal_parameter():
+    # L2 ~ N(6, 0.9): the loop cannot close for L2 > 8.36 m (2.6 std out); the random
+    # design points rarely go there, the Gauss-Hermite nodes do.
+    from mbuq.errors import AssemblyError
+
+    text = (EXAMPLES / "fourbar_1d.toml").read_text().replace(
+        "L2 = 6.0", 'L2 = { distribution = "normal", mean = 6.0, std = 0.9 }')
+    with pytest.raises(AssemblyError, match="L2="):
+        propagate(loads(text), "regression", order=3, seed=1)

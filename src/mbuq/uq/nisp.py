@@ -103,6 +103,9 @@ def regression(problem, *, order: int = 3, oversampling: float = DEFAULT_OVERSAM
 def _from_points(problem, basis, grid, method, start, samples=None, seed=None, extra=None):
     setup = SpectralSetup.build(problem, basis.order, grid=grid, basis=basis)
     if method == "regression":
+        # Random design points rarely reach the tails of an unbounded distribution; the
+        # Gauss nodes the other PCE methods use do, so the assembly check covers them too.
+        SpectralSetup.build(problem, basis.order, basis=basis).node_solution()
         # Columns scaled to unit norm keep the least-squares problem well conditioned.
         scale = np.sqrt(basis.norms)
         scaled = setup.design / scale
