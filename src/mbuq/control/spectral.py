@@ -54,6 +54,7 @@ from scipy.integrate import solve_ivp
 from ..errors import ConvergenceError, NonPhysicalParameterError
 from ..pce import Basis, PolynomialChaos
 from ..pce.algebra import projection_grid
+from ..pce.projection import projection_operator
 from ..uq.spectral import check_order, quadrature_grid
 from .closed_form import plant_motion
 from .result import pce_result
@@ -191,8 +192,7 @@ def check_inertia(problem, random, plant) -> None:
 def _galerkin_states(problem, basis, setting, solver):
     """Integrate the stochastic Galerkin system of the state coefficients."""
     grid = projection_grid(basis)
-    design = basis.evaluate(grid.nodes)                                   # (K, P)
-    projector = (design * grid.weights[:, None]).T / basis.norms[:, None]  # (P, K)
+    design, projector = projection_operator(basis, grid)                  # (K, P), (P, K)
     random = basis.to_physical(grid.nodes)
     plant = problem.parameter_values(random)
     check_inertia(problem, random, plant)
@@ -261,8 +261,7 @@ def nisp(problem, *, order: int = 3, controller_model=None, quadrature: str = "t
     setting = _setting(problem, controller_model)
     basis = _basis(problem, order)
     grid = quadrature_grid(basis, quadrature, nodes, level, default=projection_grid)
-    design = basis.evaluate(grid.nodes)
-    projector = (design * grid.weights[:, None]).T / basis.norms[:, None]
+    _, projector = projection_operator(basis, grid)
     random = basis.to_physical(grid.nodes)
     plant = problem.parameter_values(random)
     check_inertia(problem, random, plant)

@@ -26,6 +26,7 @@ import numpy as np
 from ..errors import BasisMismatchError, RandomCollapseError
 from .basis import Basis
 from .expansion import PolynomialChaos
+from .projection import projection_operator
 from .quadrature import Grid, smolyak_grid, tensor_grid
 from .triple_product import galerkin_product
 
@@ -111,10 +112,10 @@ def projection_grid(basis: Basis) -> Grid:
         else:
             grid = smolyak_grid(basis.distributions, 2 * basis.order)
         basis._cache["projection_grid"] = grid
-        # The design matrix scaled for projection: c_i = Σ_k P[i, k] f(ζ_k).
-        design = basis.evaluate(grid.nodes)
+        # The design matrix and the projector: c_i = Σ_k P[i, k] f(ζ_k).
+        design, projector = projection_operator(basis, grid)
         basis._cache["projection_design"] = design
-        basis._cache["projection_operator"] = (design * grid.weights[:, None]).T / basis.norms[:, None]
+        basis._cache["projection_operator"] = projector
     return grid
 
 

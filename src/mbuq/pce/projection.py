@@ -8,7 +8,7 @@ from .basis import Basis, as_basis
 from .expansion import PolynomialChaos
 from .quadrature import Grid, smolyak_grid, tensor_grid
 
-__all__ = ["project", "fit"]
+__all__ = ["project", "fit", "projection_operator"]
 
 
 def _call(f, germ: np.ndarray, basis: Basis, space: str) -> np.ndarray:
@@ -25,6 +25,20 @@ def _call(f, germ: np.ndarray, basis: Basis, space: str) -> np.ndarray:
             f"got shape {values.shape}"
         )
     return values
+
+
+def projection_operator(basis: Basis, grid: Grid) -> tuple[np.ndarray, np.ndarray]:
+    """The design matrix at a grid's nodes and the quadrature projector.
+
+    Returns
+    -------
+    design : ndarray, shape (n_nodes, n_terms)
+        ``Λ_i(ζ_k)``.
+    projector : ndarray, shape (n_terms, n_nodes)
+        ``w_k Λ_i(ζ_k) / c_i²``: the coefficients of a function are ``projector @ f(ζ)``.
+    """
+    design = basis.evaluate(grid.nodes)
+    return design, (design * grid.weights[:, None]).T / basis.norms[:, None]
 
 
 def project(
@@ -76,10 +90,8 @@ def project(
     else:
         raise ValueError(f"unknown quadrature {quadrature!r}; expected 'tensor', 'smolyak' or a Grid")
     values = _call(f, grid.nodes, basis, space)
-    design = basis.evaluate(grid.nodes)
-    coefficients = np.tensordot(design * grid.weights[:, None], values, axes=(0, 0))
-    coefficients /= basis.norms.reshape((-1,) + (1,) * (values.ndim - 1))
-    return PolynomialChaos(coefficients, basis)
+    _, projector = projection_operator(basis, grid)
+    return PolynomialChaos(np.tensordot(projector, values, axes=(1, 0)), basis)
 
 
 def fit(

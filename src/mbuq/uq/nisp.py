@@ -102,6 +102,7 @@ def regression(problem, *, order: int = 3, oversampling: float = DEFAULT_OVERSAM
 
 def _from_points(problem, basis, grid, method, start, samples=None, seed=None, extra=None):
     setup = SpectralSetup.build(problem, basis.order, grid=grid, basis=basis)
+    solution = setup.node_solution()
     if method == "regression":
         # Random design points rarely reach the tails of an unbounded distribution; the
         # Gauss nodes the other PCE methods use do, so the assembly check covers them too.
@@ -116,7 +117,7 @@ def _from_points(problem, basis, grid, method, start, samples=None, seed=None, e
                 f"{basis.n_terms} terms; raise the oversampling"
             )
         setup.projector = np.linalg.pinv(scaled) / scale[:, None]
-    levels = setup.project_solution(setup.node_solution())
+    levels = setup.project_solution(solution)
     wall = time.perf_counter() - start
     return setup.result(method, levels, wall, samples=samples, seed=seed, nodes=setup.n_nodes,
                         extra=extra or {})

@@ -12,6 +12,7 @@ import numpy as np
 from ..errors import AssemblyError, ConvergenceError, SingularConfigurationError
 from ..kinematics import Status, solve
 from ..pce import Basis, PolynomialChaos
+from ..pce.projection import projection_operator
 from ..pce.quadrature import Grid, smolyak_grid, tensor_grid
 from .quantities import QuantitySet
 from .result import LEVELS, PropagationResult, QuantityResult
@@ -110,8 +111,7 @@ class SpectralSetup:
         basis = basis or Basis(list(problem.distributions), order, truncation=truncation, q=q)
         if grid is None:
             grid = default_grid(basis)
-        design = basis.evaluate(grid.nodes)
-        projector = (design * grid.weights[:, None]).T / basis.norms[:, None]
+        design, projector = projection_operator(basis, grid)
         parameters = problem.parameter_values(basis.to_physical(grid.nodes))
         times = problem.time if problem.time is not None else np.array([0.0])
         drive = np.stack([problem.kernels.drive.numpy(parameters, float(t)) for t in times])
