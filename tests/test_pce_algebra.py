@@ -26,8 +26,8 @@ from hypothesis.extra.numpy import arrays
 
 import mbuq
 from mbuq.errors import BasisMismatchError, RandomCollapseError
+from reference.scipy_rules import scipy_tensor_rule as scipy_rule
 from mbuq.pce import Basis, PolynomialChaos, galerkin_matrix, galerkin_product, project, triple_product
-from scipy import special
 
 BASIS = Basis([mbuq.Uniform(1.0, 2.0), mbuq.Normal(0.5, 0.2), mbuq.Beta(2.0, 3.0)], 4)
 POINTS = BASIS.sample_germ(17, rng=99)
@@ -215,24 +215,6 @@ def test_matmul_exact(data):
 
 
 # -- the triple-product tensor ----------------------------------------------------------------------
-def scipy_rule(dists, n):
-    """Tensor Gauss rule from scipy.special.roots_* (weights normalised)."""
-    rules = []
-    for d in dists:
-        if isinstance(d, mbuq.Uniform):
-            x, w = special.roots_legendre(n)
-        elif isinstance(d, mbuq.Normal):
-            x, w = special.roots_hermitenorm(n)
-        elif isinstance(d, mbuq.Exponential):
-            x, w = special.roots_laguerre(n)
-        elif isinstance(d, mbuq.Gamma):
-            x, w = special.roots_genlaguerre(n, d.shape - 1)
-        else:
-            x, w = special.roots_jacobi(n, d.beta - 1, d.alpha - 1)
-        rules.append((x, w / w.sum()))
-    nodes = np.array(list(itertools.product(*[r[0] for r in rules])))
-    weights = np.prod(np.array(list(itertools.product(*[r[1] for r in rules]))), axis=1)
-    return nodes, weights
 
 
 @pytest.mark.parametrize("normalized", [False, True])

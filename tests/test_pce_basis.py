@@ -17,10 +17,10 @@ import math
 
 import numpy as np
 import pytest
-from scipy import special
 
 import mbuq
 from mbuq.pce import Basis, as_basis, hyperbolic, multi_indices, n_terms_total, project, tensor, total_order
+from reference.scipy_rules import scipy_tensor_rule
 
 
 def graded(rows):
@@ -163,23 +163,6 @@ def closed_form_norm(dist, n: int) -> float:
     )
 
 
-def scipy_tensor_rule(dists, n):
-    rules = []
-    for d in dists:
-        if isinstance(d, mbuq.Uniform):
-            x, w = special.roots_legendre(n)
-        elif isinstance(d, mbuq.Normal):
-            x, w = special.roots_hermitenorm(n)
-        elif isinstance(d, mbuq.Exponential):
-            x, w = special.roots_laguerre(n)
-        elif isinstance(d, mbuq.Gamma):
-            x, w = special.roots_genlaguerre(n, d.shape - 1)
-        else:
-            x, w = special.roots_jacobi(n, d.beta - 1, d.alpha - 1)
-        rules.append((x, w / w.sum()))
-    nodes = np.array(list(itertools.product(*[r[0] for r in rules])))
-    weights = np.array([math.prod(c) for c in itertools.product(*[r[1] for r in rules])])
-    return nodes, weights
 
 
 @pytest.mark.parametrize("truncation, q", [("total", None), ("tensor", None), ("hyperbolic", 0.6)])

@@ -9,37 +9,19 @@ References:
 
 from __future__ import annotations
 
-import itertools
 import json
 import math
 
 import numpy as np
 import pytest
-from scipy import special
 
 import mbuq
 from mbuq.pce import Basis, PolynomialChaos
+from reference.scipy_rules import scipy_tensor_rule as scipy_rule
 
 DISTS = [mbuq.Uniform(1.0, 2.0), mbuq.Normal(0.5, 0.2), mbuq.Beta(2.0, 5.0, -1.0, 3.0), mbuq.Exponential(2.0, 1.0), mbuq.Gamma(2.5, 0.5, -1.0)]
 
 
-def scipy_rule(dists, n):
-    rules = []
-    for d in dists:
-        if isinstance(d, mbuq.Uniform):
-            x, w = special.roots_legendre(n)
-        elif isinstance(d, mbuq.Normal):
-            x, w = special.roots_hermitenorm(n)
-        elif isinstance(d, mbuq.Exponential):
-            x, w = special.roots_laguerre(n)
-        elif isinstance(d, mbuq.Gamma):
-            x, w = special.roots_genlaguerre(n, d.shape - 1)
-        else:
-            x, w = special.roots_jacobi(n, d.beta - 1, d.alpha - 1)
-        rules.append((x, w / w.sum()))
-    nodes = np.array(list(itertools.product(*[r[0] for r in rules])))
-    weights = np.prod(np.array(list(itertools.product(*[r[1] for r in rules]))), axis=1)
-    return nodes, weights
 
 
 @pytest.mark.parametrize("normalized", [False, True])
