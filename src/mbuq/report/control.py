@@ -88,41 +88,29 @@ def plot_control(result, outdir, problem=None, units=None, dpi: int = 120) -> li
     written = []
     desired = problem.dynamics_model.desired(t)[:, 0] if problem is not None else None
 
-    fig, axes = _figure(n)
-    for j, (ax, name) in enumerate(zip(axes, names)):
-        q = result.results["position"][name]
-        if desired is not None:
-            ax.plot(t, desired[:, j], color="k", ls="--", lw=1.0, label="desired q_d")
-        _bands(ax, t, np.asarray(q.mean), np.asarray(q.std), "mean q")
-        ax.set_ylabel(f"{_label(name)} ({units[name]})")
-        ax.grid(alpha=0.3)
-    axes[0].legend(loc="best", fontsize=8, ncols=4)
-    axes[-1].set_xlabel("time t (s)")
-    fig.suptitle(_title(result, "joint trajectories"), fontsize=10)
-    written.append(_save(fig, out / "trajectories.png", dpi))
-
-    fig, axes = _figure(n)
-    for ax, name in zip(axes, names):
-        f = result.results["force"][name]
-        _bands(ax, t, np.asarray(f.mean), np.asarray(f.std), "mean f", color="tab:red")
-        ax.set_ylabel(f"f_{_label(name)} ({_force_unit(units[name])})")
-        ax.grid(alpha=0.3)
-    axes[0].legend(loc="best", fontsize=8, ncols=3)
-    axes[-1].set_xlabel("time t (s)")
-    fig.suptitle(_title(result, "driving forces, mean ± std"), fontsize=10)
-    written.append(_save(fig, out / "forces.png", dpi))
-
-    fig, axes = _figure(n)
-    for ax, name in zip(axes, names):
-        e = result.results["error"][name]
-        _bands(ax, t, np.asarray(e.mean), np.asarray(e.std), "mean e", color="tab:green")
-        ax.axhline(0.0, color="k", lw=0.6)
-        ax.set_ylabel(f"e_{_label(name)} ({units[name]})")
-        ax.grid(alpha=0.3)
-    axes[0].legend(loc="best", fontsize=8, ncols=3)
-    axes[-1].set_xlabel("time t (s)")
-    fig.suptitle(_title(result, "tracking error e = q_d − q, mean ± std"), fontsize=10)
-    written.append(_save(fig, out / "tracking_error.png", dpi))
+    force_units = {name: _force_unit(unit) for name, unit in units.items()}
+    panels = [
+        ("position", "q", "tab:blue", units, "joint trajectories", "trajectories.png", None),
+        ("force", "f", "tab:red", force_units, "driving forces, mean ± std", "forces.png", None),
+        ("error", "e", "tab:green", units, "tracking error e = q_d − q, mean ± std",
+         "tracking_error.png", 0.0),
+    ]
+    for level, symbol, color, level_units, title, filename, baseline in panels:
+        fig, axes = _figure(n)
+        for j, (ax, name) in enumerate(zip(axes, names)):
+            x = result.results[level][name]
+            if level == "position" and desired is not None:
+                ax.plot(t, desired[:, j], color="k", ls="--", lw=1.0, label="desired q_d")
+            _bands(ax, t, np.asarray(x.mean), np.asarray(x.std), f"mean {symbol}", color=color)
+            if baseline is not None:
+                ax.axhline(baseline, color="k", lw=0.6)
+            prefix = "" if level == "position" else f"{symbol}_"
+            ax.set_ylabel(f"{prefix}{_label(name)} ({level_units[name]})")
+            ax.grid(alpha=0.3)
+        axes[0].legend(loc="best", fontsize=8, ncols=4 if level == "position" else 3)
+        axes[-1].set_xlabel("time t (s)")
+        fig.suptitle(_title(result, title), fontsize=10)
+        written.append(_save(fig, out / filename, dpi))
     return written
 
 
