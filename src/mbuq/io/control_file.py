@@ -15,7 +15,7 @@ import sympy
 
 from ..model.dynamics import CONTROLLER_MODELS, LAWS, ControlSpec, Dynamics
 from ..model.expressions import parse_value
-from ..model.problem import MAX_TIME_STEPS, Coordinate, Problem, TimeGrid
+from ..model.problem import Coordinate, Problem, TimeGrid
 
 __all__ = ["CONTROL_SECTIONS", "control_problem", "refuse_control_sections"]
 
@@ -31,7 +31,6 @@ _KINEMATIC_ONLY = {
 }
 _DYNAMICS_KEYS = ("kinetic", "potential", "forces")
 _CONTROL_KEYS = ("law", "kp", "kd", "ki", "initial_error", "controller_model")
-_TIME_KEYS = ("start", "stop", "steps")
 
 
 def refuse_control_sections(loader) -> None:
@@ -235,22 +234,8 @@ def _control(loader, n: int) -> ControlSpec:
 
 
 def _time(loader):
-    raw = loader.table("time")
-    extra = [k for k in raw if k not in _TIME_KEYS]
-    missing = [k for k in _TIME_KEYS if k not in raw]
-    if extra or missing:
-        raise loader.err("[time]", raw, "expected exactly the keys start, stop, steps")
-    start = loader.constant("time.start", raw["start"])
-    stop = loader.constant("time.stop", raw["stop"])
-    steps = raw["steps"]
-    if isinstance(steps, bool) or not isinstance(steps, int) or steps < 2:
-        raise loader.err("time.steps", steps, "expected an integer >= 2 (number of time points, "
-                                              "both ends included)")
-    if steps > MAX_TIME_STEPS:
-        raise loader.err("time.steps", steps, f"at most {MAX_TIME_STEPS} time points are accepted")
-    if not stop > start:
-        raise loader.err("[time]", raw, f"stop must exceed start, got start={start}, stop={stop}")
-    return start, stop, steps
+    grid = loader.time_grid("time", loader.table("time"))
+    return grid.start, grid.stop, grid.steps
 
 
 def _check_mass_matrix(loader, problem: Problem) -> None:

@@ -374,22 +374,26 @@ class _Loader:
         if not isinstance(grid, dict):
             raise self.err("motion.t", grid,
                            "expected a table { start = ..., stop = ..., steps = ... }")
+        return self.time_grid("motion.t", grid)
+
+    def time_grid(self, key: str, grid: dict) -> TimeGrid:
+        """A ``{start, stop, steps}`` table (s; steps counts both ends), validated."""
         extra = [k for k in grid if k not in ("start", "stop", "steps")]
         missing = [k for k in ("start", "stop", "steps") if k not in grid]
         if extra or missing:
-            raise self.err("motion.t", grid, "expected exactly the keys start, stop, steps")
-        start = self.constant("motion.t.start", grid["start"])
-        stop = self.constant("motion.t.stop", grid["stop"])
+            raise self.err(key, grid, "expected exactly the keys start, stop, steps")
+        start = self.constant(f"{key}.start", grid["start"])
+        stop = self.constant(f"{key}.stop", grid["stop"])
         steps = grid["steps"]
         if isinstance(steps, bool) or not isinstance(steps, int) or steps < 2:
-            raise self.err("motion.t.steps", steps, "expected an integer >= 2 (number of time "
-                                                    "points, both ends included)")
+            raise self.err(f"{key}.steps", steps, "expected an integer >= 2 (number of time "
+                                                  "points, both ends included)")
         if steps > MAX_TIME_STEPS:
-            raise self.err("motion.t.steps", steps, f"at most {MAX_TIME_STEPS} time points "
-                                                    "are accepted")
+            raise self.err(f"{key}.steps", steps, f"at most {MAX_TIME_STEPS} time points "
+                                                  "are accepted")
         if not stop > start:
-            raise self.err("motion.t", grid, f"stop must exceed start, got start={start}, "
-                                             f"stop={stop}")
+            raise self.err(key, grid, f"stop must exceed start, got start={start}, "
+                                      f"stop={stop}")
         return TimeGrid(start, stop, steps)
 
     def analysis(self) -> dict:
