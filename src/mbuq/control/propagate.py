@@ -7,7 +7,6 @@ API treat them like kinematic problems.
 
 from __future__ import annotations
 
-import time
 
 from ..uq.result import PropagationResult
 
@@ -59,19 +58,9 @@ def propagate(problem, method: str | None = None, **options) -> PropagationResul
         Levels ``position``, ``velocity``, ``error``, ``force``
         (:mod:`mbuq.control.result`).
     """
-    method = method or problem.analysis.get("method") or DEFAULT_METHOD
-    handler = METHODS.get(method)
-    if handler is None:
-        raise ValueError(f"unknown method {method!r} for a control problem; expected one of "
-                         f"{sorted(METHODS)}")
-    if options.get("order") is None:
-        options["order"] = problem.analysis.get("order", 3)
-    start = time.perf_counter()
-    prepare(problem)
-    prepared = time.perf_counter() - start
-    result = handler(problem, **options)
-    result.setup_time_s += prepared
-    return result
+    from ..uq.propagate import dispatch
+
+    return dispatch(problem, method, METHODS, prepare, options, kind=" for a control problem")
 
 
 def prepare(problem) -> None:

@@ -6,7 +6,7 @@ import time
 
 from .result import PropagationResult
 
-__all__ = ["propagate", "prepare", "METHODS", "DEFAULT_METHOD", "DEFAULT_ORDER"]
+__all__ = ["propagate", "prepare", "dispatch", "METHODS", "DEFAULT_METHOD", "DEFAULT_ORDER"]
 
 DEFAULT_METHOD = "galerkin"
 DEFAULT_ORDER = 3
@@ -78,14 +78,24 @@ def propagate(problem, method: str | None = None, **options) -> PropagationResul
         from ..control import propagate as propagate_control
 
         return propagate_control(problem, method, **options)
+    return dispatch(problem, method, METHODS, prepare, options)
+
+
+def dispatch(problem, method, methods: dict, prepare_problem, options: dict,
+             kind: str = "") -> PropagationResult:
+    """Run ``methods[method]`` (default: the file's, else galerkin) on ``problem``.
+
+    PCE methods get the file's order (else :data:`DEFAULT_ORDER`) when none is given;
+    ``prepare_problem`` generates the kernels first, timed as setup, not propagation.
+    """
     method = method or problem.analysis.get("method") or DEFAULT_METHOD
-    handler = METHODS.get(method)
+    handler = methods.get(method)
     if handler is None:
-        raise ValueError(f"unknown method {method!r}; expected one of {sorted(METHODS)}")
+        raise ValueError(f"unknown method {method!r}{kind}; expected one of {sorted(methods)}")
     if method != "monte-carlo" and options.get("order") is None:
         options["order"] = problem.analysis.get("order", DEFAULT_ORDER)
     start = time.perf_counter()
-    prepare(problem)
+    prepare_problem(problem)
     prepared = time.perf_counter() - start
     result = handler(problem, **options)
     result.setup_time_s += prepared
