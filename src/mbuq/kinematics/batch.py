@@ -29,7 +29,7 @@ import numpy as np
 
 from .linalg import SINGULAR_TOL, solve_stacked
 from .result import KinematicsResult, Status
-from .solver import ASSEMBLY_TOL, MAX_ITER, TOL, _outputs, _solve_instant
+from .solver import ASSEMBLY_TOL, MAX_ITER, TOL, _outputs, _solve_instant, resolve_times
 
 __all__ = ["solve_batch", "BatchSolver"]
 
@@ -181,7 +181,7 @@ class BatchSolver:
         """
         sk, kern = self.staged, self.problem.kernels
         sm = self.problem.symbolic
-        k, r, n, n_o = sk.k, sk.r, sk.n, sk.n_o
+        r, n, n_o = sk.r, sk.n, sk.n_o
         u_idx, v_idx = sm.u_index, sm.v_index
         s = [c if _is_array(c) else float(c) for c in columns]
         times = np.atleast_1d(np.asarray(0.0 if times is None else times, dtype=float))
@@ -342,12 +342,7 @@ def solve_batch(problem, parameters, *, time=None, **options) -> KinematicsResul
     if S.ndim != 2 or S.shape[1] != m:
         raise ValueError(f"parameters must have shape (n, m) with m = {m} "
                          f"({list(problem.parameter_names)}), got {S.shape}")
-    if time is None:
-        time = problem.time
-    timed = time is not None and np.ndim(time) == 1
-    times = np.atleast_1d(np.asarray(0.0 if time is None else time, dtype=float))
-    if times.ndim != 1 or (times.size > 1 and np.any(np.diff(times) <= 0)):
-        raise ValueError("time must be a number or a 1-D increasing array (s)")
+    times, timed = resolve_times(problem, time)
     columns = [np.ascontiguousarray(S[:, j]) for j in range(m)]
     q, qd, qdd, z, zd, zdd, status, iterations = BatchSolver(problem, **options).solve_columns(
         columns, S.shape[0], times)

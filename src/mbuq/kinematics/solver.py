@@ -94,12 +94,7 @@ def solve(
     S = np.atleast_2d(s)
     batch = S.shape[0]
 
-    if time is None:
-        time = problem.time
-    timed = time is not None and np.ndim(time) == 1
-    times = np.atleast_1d(np.asarray(0.0 if time is None else time, dtype=float))
-    if times.ndim != 1 or (times.size > 1 and np.any(np.diff(times) <= 0)):
-        raise ValueError("time must be a number or a 1-D increasing array (s)")
+    times, timed = resolve_times(problem, time)
 
     sm = problem.symbolic
     u_idx, v_idx = sm.u_index, sm.v_index
@@ -155,6 +150,20 @@ def solve(
         z=shape(Z), zd=shape(ZD), zdd=shape(ZDD),
         status=shape(status), iterations=shape(iterations),
     )
+
+
+def resolve_times(problem, time) -> tuple[np.ndarray, bool]:
+    """The time points (s) of a solve and whether they form a motion.
+
+    ``time`` None means the problem's ``[motion]`` grid, or one configuration at t = 0.
+    """
+    if time is None:
+        time = problem.time
+    timed = time is not None and np.ndim(time) == 1
+    times = np.atleast_1d(np.asarray(0.0 if time is None else time, dtype=float))
+    if times.ndim != 1 or (times.size > 1 and np.any(np.diff(times) <= 0)):
+        raise ValueError("time must be a number or a 1-D increasing array (s)")
+    return times, timed
 
 
 def _solve_instant(kern, S, t, u0, u_idx, v_idx, n, tol, max_iter, singular_tol, assembly_tol):
