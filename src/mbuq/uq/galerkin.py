@@ -226,32 +226,35 @@ def _not_converged(method, t, max_iter, dU):
 
 def _galerkin_step(setup, kern, U, v, vd, vdd, u_idx, v_idx, n, tol, max_iter, t):
     S = setup.parameters
-    k = len(u_idx)
-    its = 0
-    if k:
-        for its in range(1, max_iter + 1):
-            q = _assemble(setup.at_nodes(U), v, u_idx, v_idx, n)
-            residual = setup.project(kern.phi.numpy(q, S))
-            J = _GalerkinOperator(setup, kern.phi_u.numpy(q, S))
-            dU = J.solve(-residual, t, "position", NEWTON_RTOL)
-            U = U + dU
-            if not np.all(np.isfinite(U)):
-                raise _not_converged("galerkin", t, its, dU)
-            if _converged(dU, U, tol):
-                break
-        else:
-            raise _not_converged("galerkin", t, max_iter, dU)
+    for its in range(1, max_iter + 1):
+        q = _assemble(setup.at_nodes(U), v, u_idx, v_idx, n)
+        residual = setup.project(kern.phi.numpy(q, S))
+        J = _GalerkinOperator(setup, kern.phi_u.numpy(q, S))
+        dU = J.solve(-residual, t, "position", NEWTON_RTOL)
+        U = U + dU
+        if not np.all(np.isfinite(U)):
+            raise _not_converged("galerkin", t, its, dU)
+        if _converged(dU, U, tol):
+            break
+    else:
+        raise _not_converged("galerkin", t, max_iter, dU)
     q = _assemble(setup.at_nodes(U), v, u_idx, v_idx, n)
-    if not k:
-        empty = np.zeros((setup.basis.n_terms, 0))
-        return U, empty, empty, its
     J = _GalerkinOperator(setup, kern.phi_u.numpy(q, S))
-    jac_v = kern.phi_v.numpy(q, S)
-    Ud = J.solve(setup.project(-np.einsum("qcr,qr->qc", jac_v, vd)), t, "velocity", LINEAR_RTOL)
-    qd = _assemble(setup.at_nodes(Ud), vd, u_idx, v_idx, n)
-    rhs = -(kern.gamma.numpy(q, qd, S) + np.einsum("qcr,qr->qc", jac_v, vdd))
-    Udd = J.solve(setup.project(rhs), t, "acceleration", LINEAR_RTOL)
+    Ud, Udd = _rates(setup, kern, q, vd, vdd, u_idx, v_idx, n,
+                     lambda rhs, what: J.solve(setup.project(rhs), t, what, LINEAR_RTOL))
     return U, Ud, Udd, its
+
+
+def _rates(setup, kern, q, vd, vdd, u_idx, v_idx, n, solve):
+    """Velocity and acceleration coefficients; ``solve(rhs_at_nodes, what)`` is the
+    method's linear solve: ``Φ_u u̇ = -Φ_v v̇``, then ``Φ_u ü = -γ - Φ_v v̈``."""
+    S = setup.parameters
+    jac_v = kern.phi_v.numpy(q, S)
+    Ud = solve(-np.einsum("qcr,qr->qc", jac_v, vd), "velocity")
+    qd = _assemble(setup.at_nodes(Ud), vd, u_idx, v_idx, n)
+    Udd = solve(-(kern.gamma.numpy(q, qd, S) + np.einsum("qcr,qr->qc", jac_v, vdd)),
+                "acceleration")
+    return Ud, Udd
 
 
 def _pointwise_solve(jac_u, rhs, t, what):
@@ -266,11 +269,6 @@ def _pointwise_solve(jac_u, rhs, t, what):
 
 def _projected_step(setup, kern, U, v, vd, vdd, u_idx, v_idx, n, tol, max_iter, t):
     S = setup.parameters
-    k = len(u_idx)
-    its = 0
-    if not k:
-        empty = np.zeros((setup.basis.n_terms, 0))
-        return U, empty, empty, its
     for its in range(1, max_iter + 1):
         u = setup.at_nodes(U)
         q = _assemble(u, v, u_idx, v_idx, n)
@@ -286,10 +284,6 @@ def _projected_step(setup, kern, U, v, vd, vdd, u_idx, v_idx, n, tol, max_iter, 
         raise _not_converged("projected-newton", t, max_iter, dU)
     q = _assemble(setup.at_nodes(U), v, u_idx, v_idx, n)
     jac_u = kern.phi_u.numpy(q, S)
-    jac_v = kern.phi_v.numpy(q, S)
-    ud = _pointwise_solve(jac_u, -np.einsum("qcr,qr->qc", jac_v, vd), t, "velocity")
-    Ud = setup.project(ud)
-    qd = _assemble(setup.at_nodes(Ud), vd, u_idx, v_idx, n)
-    rhs = -(kern.gamma.numpy(q, qd, S) + np.einsum("qcr,qr->qc", jac_v, vdd))
-    Udd = setup.project(_pointwise_solve(jac_u, rhs, t, "acceleration"))
+    Ud, Udd = _rates(setup, kern, q, vd, vdd, u_idx, v_idx, n,
+                     lambda rhs, what: setup.project(_pointwise_solve(jac_u, rhs, t, what)))
     return U, Ud, Udd, its
