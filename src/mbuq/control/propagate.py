@@ -7,7 +7,6 @@ API treat them like kinematic problems.
 
 from __future__ import annotations
 
-
 from ..uq.result import PropagationResult
 
 __all__ = ["propagate", "prepare", "METHODS", "DEFAULT_METHOD"]
