@@ -112,19 +112,6 @@ def _velocities(loader, names: list) -> list:
     return out
 
 
-def _forbidden(loader, allowed: tuple, time: bool, context: str) -> dict:
-    reasons = {
-        "germs": "germs may only appear in [parameters]; define a parameter from the germ",
-        "coordinates": f"{context} may not depend on coordinates",
-        "velocities": f"{context} may not depend on velocities",
-        "parameters": f"{context} may not depend on parameters",
-    }
-    out = {n: reasons[s] for n, s in loader.declared.items() if s not in allowed}
-    if not time:
-        out["t"] = f"{context} may not depend on the time t"
-    return out
-
-
 def _expression(loader, key: str, value, allowed: tuple, time: bool, context: str):
     if not isinstance(value, (str, int, float)) or isinstance(value, bool):
         raise loader.err(key, value, "expected an expression string")
@@ -132,7 +119,7 @@ def _expression(loader, key: str, value, allowed: tuple, time: bool, context: st
         # Energies are long: TOML multi-line strings are welcome, line breaks are spaces.
         value = " ".join(value.split())
     return parse_value(value, loader.names(*allowed, time=time), where=loader.where(key),
-                       forbidden=_forbidden(loader, allowed, time, context))
+                       forbidden=loader.forbidden(allowed, time, context))
 
 
 def _dynamics(loader, names: list):

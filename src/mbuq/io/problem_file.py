@@ -140,11 +140,14 @@ class _Loader:
         reasons = {
             "germs": "germs may only appear in [parameters]; define a parameter from the germ",
             "coordinates": f"{context} may not depend on coordinates",
+            "velocities": f"{context} may not depend on velocities",
             "parameters": f"{context} may not depend on parameters",
         }
         out = {n: reasons[s] for n, s in self.declared.items() if s not in allowed}
         if not time:
-            out["t"] = (f"{context} may not depend on the time t" if self.data.get("motion")
+            # [motion] (kinematics) and [time] (control) are the two sections defining t.
+            has_time = self.data.get("motion") or self.data.get("time")
+            out["t"] = (f"{context} may not depend on the time t" if has_time
                         else "the time t is only defined when the file has a [motion] section")
         return out
 
