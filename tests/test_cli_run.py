@@ -8,6 +8,7 @@ from pathlib import Path
 import pytest
 
 from mbuq.cli import EXIT_FAILED, EXIT_OK, EXIT_USAGE, main
+from reference.fourbar import failing_fourbar_text
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 FOURBAR = str(EXAMPLES / "fourbar_1d.toml")
@@ -20,13 +21,8 @@ KEYS = {"problem", "method", "order", "terms", "samples", "seed", "wall_time_s",
 
 
 def failing_file(tmp_path):
-    """Four-bar that cannot close for L1 > 6.6533 (see tests/test_uq_monte_carlo.py)."""
-    text = (EXAMPLES / "fourbar_1d.toml").read_text()
-    for old, new in [("low = 1.8, high = 2.2", "low = 5.5, high = 7.5"), ("L2 = 6.0", "L2 = 2.0"),
-                     ('"20 deg"', '"-40 deg"'), ('"65 deg"', '"95 deg"')]:
-        text = text.replace(old, new)
     path = tmp_path / "failing.toml"
-    path.write_text(text)
+    path.write_text(failing_fourbar_text())
     return str(path)
 
 

@@ -16,6 +16,7 @@ import mbuq
 from mbuq.io import loads
 from mbuq.kinematics import Status, solve
 from mbuq.kinematics.batch import solve_batch
+from reference.fourbar import failing_fourbar_text
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 FIELDS = ("q", "qd", "qdd", "z", "zd", "zdd")
@@ -45,13 +46,7 @@ def test_matches_general_solver_on_examples(name):
 
 
 def failing_fourbar():
-    """A four-bar that cannot close for part of its crank range: with L2 = 2, L3 = 4 the
-    loop needs |BD| <= L2 + L3 = 6, i.e. L1 <= (5 + sqrt(69)) / 2 = 6.6533 at 60 deg."""
-    text = (EXAMPLES / "fourbar_1d.toml").read_text()
-    for old, new in [("low = 1.8, high = 2.2", "low = 5.5, high = 7.5"), ("L2 = 6.0", "L2 = 2.0"),
-                     ('"20 deg"', '"-40 deg"'), ('"65 deg"', '"95 deg"')]:
-        text = text.replace(old, new)
-    return loads(text, source="failing_fourbar.toml")
+    return loads(failing_fourbar_text(), source="failing_fourbar.toml")
 
 
 LIMIT = (5 + np.sqrt(69)) / 2

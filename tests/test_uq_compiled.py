@@ -20,6 +20,7 @@ from mbuq.errors import AssemblyError, BackendError, MissingDependencyError
 from mbuq.io import loads
 from mbuq.uq.monte_carlo import monte_carlo
 from mbuq.uq.statistics import RunningMoments
+from reference.fourbar import failing_fourbar_text
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 LEVELS = ("position", "velocity", "acceleration")
@@ -42,12 +43,7 @@ def assert_same_statistics(a, b, rtol_mean=1e-12, rtol_std=1e-10):
 
 
 def failing_fourbar():
-    """The loop cannot close for L1 > (5 + sqrt(69)) / 2 = 6.6533 (|BD| > L2 + L3 = 6)."""
-    text = (EXAMPLES / "fourbar_1d.toml").read_text()
-    for old, new in [("low = 1.8, high = 2.2", "low = 5.5, high = 7.5"), ("L2 = 6.0", "L2 = 2.0"),
-                     ('"20 deg"', '"-40 deg"'), ('"65 deg"', '"95 deg"')]:
-        text = text.replace(old, new)
-    return loads(text, source="failing_fourbar.toml")
+    return loads(failing_fourbar_text(), source="failing_fourbar.toml")
 
 
 def fourbar_k3():

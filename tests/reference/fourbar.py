@@ -83,3 +83,20 @@ def moments_2d(n=120):
     x2, w2 = uniform_nodes(5.75, 6.25, n)
     L1, L2 = np.meshgrid(x1, x2, indexing="ij")
     return moments(L1.ravel(), L2.ravel(), np.outer(w1, w2).ravel())
+
+
+def failing_fourbar_text() -> str:
+    """examples/fourbar_1d.toml changed so the loop cannot close for part of the crank range.
+
+    With L2 = 2 and L3 = 4 the loop needs |BD| <= L2 + L3 = 6, i.e. at 60 deg
+    L1 <= (5 + sqrt(69)) / 2 = 6.6533, inside L1 ~ U[5.5, 7.5]; the guesses pick the
+    branch that exists below that length.
+    """
+    from pathlib import Path
+
+    text = (Path(__file__).resolve().parents[2] / "examples" / "fourbar_1d.toml").read_text()
+    for old, new in [("low = 1.8, high = 2.2", "low = 5.5, high = 7.5"), ("L2 = 6.0", "L2 = 2.0"),
+                     ('"20 deg"', '"-40 deg"'), ('"65 deg"', '"95 deg"')]:
+        assert old in text, old  # the example changed: update this reference
+        text = text.replace(old, new)
+    return text
