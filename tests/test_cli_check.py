@@ -20,9 +20,12 @@ def test_check_prints_problem_dof_jacobian_and_solution(capsys):
     assert "Degrees of freedom: 3 coordinates - 2 constraints = 1" in out
     assert "[loop_x, theta2] = -L2*sin(theta2)" in out
     assert "(Phi_q q')_q q'" in out
-    # nominal theta2 from the closed form (tests/test_kinematics_fourbar.py): 0.3207220116 rad
+    # nominal theta2 against the closed form (tests/reference/fourbar.py), as printed (10 digits)
+    from reference.fourbar import fourbar
+
+    (theta2, _), _, _ = fourbar(2.0, 6.0)
     line = next(li for li in out.splitlines() if li.strip().startswith("theta2 "))
-    assert line.split()[1] == "0.3207220116"
+    assert abs(float(line.split()[1]) - float(theta2)) <= 1e-9
     assert "status: ok" in out
 
 
