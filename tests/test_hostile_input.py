@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 import mbuq
+from conftest import EXAMPLES
 from mbuq.cli import main
 from mbuq.errors import ProblemFileError
 from mbuq.kinematics import solve, solve_samples
@@ -334,3 +335,76 @@ def test_numeric_value_mirrors_the_kernels():
     assert numeric_value(sympy.Integer(10)**400) == math.inf
     assert numeric_value(x**2 + sympy.sin(x), {x: 0.5}) == pytest.approx(0.25 + math.sin(0.5))
     assert math.isnan(numeric_value(x))  # a symbol without a value
+
+
+# -- issue 12: every listed input exits 2 from the command line, naming what it refuses --
+_BOUND = """
+[parameters]
+L0 = 2.0
+Lx = {table}
+[coordinates]
+x = {{ driven = true, value = "Lx" }}
+[outputs]
+y = "L0*x"
+"""
+
+
+@pytest.mark.parametrize("case, argv, named", [
+    ("bound acos(2)", _BOUND.format(table='{ distribution = "uniform", low = "acos(2)", '
+                                    'high = 2 }'), "parameters.Lx.low = 'acos(2)'"),
+    ("beta 1e300", _BOUND.format(table='{ distribution = "beta", alpha = 1e300, beta = 1e300 }'),
+     "parameters.Lx.alpha = 1e+300"),
+    ("pi**(10**299)", file_with('"pi**(10**299)"'), "parameters.Lx = 'pi**(10**299)'"),
+    ("exp(10**299)", file_with('"exp(10**299)"'), "parameters.Lx = 'exp(10**299)'"),
+    ("(3*L0)**100000", file_with('"(3*L0)**100000"'), "parameters.Lx = '(3*L0)**100000'"),
+    ("demo --order -1", ["demo", "--order", "-1"], "demo --order"),
+    ("study --samples 1", ["study", "FILE", "--samples", "1", "--no-figures"], "--samples"),
+    ("check /dev/zero", ["check", "/dev/zero"], "/dev/zero"),
+])
+def test_listed_inputs_exit_2_without_a_traceback(case, argv, named, tmp_path, capsys):
+    if isinstance(argv, str):
+        path = tmp_path / "p.toml"
+        path.write_text(argv, encoding="utf-8")
+        argv, named = ["check", str(path)], f"{path}: {named}"
+    argv = [str(EXAMPLES / "fourbar_1d.toml") if a == "FILE" else a for a in argv]
+    if argv[0] == "study":
+        argv += ["--out", str(tmp_path / "study")]
+    start = time.perf_counter()
+    assert main(argv) == 2, case
+    assert time.perf_counter() - start < 2.0, case
+    err = capsys.readouterr().err
+    assert err.startswith("mbuq: error: ") and named in err, (case, err)
+    assert "Traceback" not in err
+
+
+def test_a_power_of_a_sum_in_a_constraint_derives_quickly(tmp_path):
+    # The acceleration term (Phi_q q')_q q' keeps (x + y + L0)**98 a power: expanded
+    # multinomially it took 36 s and held ~5000 terms.
+    text = """
+[parameters]
+L0 = { distribution = "uniform", low = 0.99, high = 1.01 }
+[coordinates]
+t1 = { driven = true, value = "0.1", velocity = 0.3, acceleration = 0.1 }
+x = { guess = 1.0 }
+y = { guess = 1.0 }
+[constraints]
+c1 = "x - y"
+c2 = "((x + y + L0)/3)**100 - 1 - t1"
+"""
+    start = time.perf_counter()
+    problem = mbuq.loads(text, source="power.toml")
+    gamma = problem.symbolic.gamma
+    result = solve_samples(problem)
+    assert time.perf_counter() - start < 5.0
+    assert len(str(gamma)) < 1000 and result.all_ok
+    # x = y = (3 (1 + t1)^(1/100) - 1) / 2, so its derivatives follow from t1's.
+    t1, t1d, t1dd = 0.1, 0.3, 0.1
+    x = (3 * (1 + t1) ** 0.01 - 1) / 2
+    xd = 1.5 * 0.01 * (1 + t1) ** -0.99 * t1d
+    xdd = 1.5 * 0.01 * ((1 + t1) ** -0.99 * t1dd - 0.99 * (1 + t1) ** -1.99 * t1d**2)
+    i = problem.coordinate_names.index("x")
+    np.testing.assert_allclose([result.q[i], result.qd[i], result.qdd[i]], [x, xd, xdd],
+                               rtol=1e-9)
+    path = tmp_path / "power.toml"
+    path.write_text(text)
+    assert main(["check", str(path)]) == 0

@@ -8,16 +8,19 @@ Exit status: 0 success, 2 invalid input (bad flags, invalid problem file),
 from __future__ import annotations
 
 import argparse
+import decimal
 import json
 import os
 import sys
 import time
+import warnings
 from pathlib import Path
 
 import numpy as np
 
 from .dynamics import simulate
 from .engine import DEFAULT_METHOD, METHODS, propagate
+from .engine.budget import LongRunWarning
 from .engine.methods import accepts
 from .errors import MbuqError
 from .io import load
@@ -50,6 +53,21 @@ class _Parser(argparse.ArgumentParser):
     def error(self, message):  # argparse exits 2 too; keep its behaviour, our wording
         self.print_usage(sys.stderr)
         self.exit(EXIT_USAGE, f"mbuq: error: {message}\n")
+
+
+def _whole_number(text: str) -> int:
+    """An integer flag that may be written ``1e6``: exactly an integer, else an error."""
+    try:
+        value = decimal.Decimal(text.strip())
+    except decimal.InvalidOperation:
+        value = None
+    if value is None or not value.is_finite() or value != value.to_integral_value():
+        raise argparse.ArgumentTypeError(f"expected an integer such as 10000 or 1e4, got "
+                                         f"{text!r}")
+    if value.adjusted() > 100:
+        raise argparse.ArgumentTypeError(f"expected an integer of at most 100 digits, got "
+                                         f"{text!r}")
+    return int(value)
 
 
 def _add_demo(sub) -> None:
@@ -152,8 +170,8 @@ def _add_run(sub) -> None:
                    f"{OPTIONS['order'].default})")
     p.add_argument("--truncation", choices=TRUNCATIONS, help=doc("truncation"))
     p.add_argument("--q", type=float, metavar="Q", help=doc("q"))
-    p.add_argument("--samples", type=int, help=doc("samples") + " (default: the file's, "
-                   f"else {OPTIONS['samples'].default})")
+    p.add_argument("--samples", type=_whole_number, help=doc("samples") + " (default: the "
+                   f"file's, else {OPTIONS['samples'].default}; 1e6 is accepted)")
     p.add_argument("--seed", type=int, help=doc("seed"))
     p.add_argument("--grid", action="store_true", default=None, help=doc("grid"))
     p.add_argument("--drop-failed", action="store_true", default=None, help=doc("drop_failed"))
@@ -295,6 +313,15 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _show_warning(message, category, filename, lineno, file=None, line=None):
+    """Notes (a run expected to take more than a day) as one ``mbuq: note:`` line on
+    stderr; other warnings as Python prints them."""
+    if issubclass(category, LongRunWarning):
+        print(f"mbuq: note: {message}", file=sys.stderr, flush=True)
+        return
+    sys.stderr.write(warnings.formatwarning(message, category, filename, lineno, line))
+
+
 def main(argv=None) -> int:
     """Run the command line with ``argv`` (default ``sys.argv[1:]``); return the exit status."""
     parser = build_parser()
@@ -303,7 +330,10 @@ def main(argv=None) -> int:
         parser.print_help(sys.stderr)
         return EXIT_USAGE
     try:
-        return args.handler(args)
+        with warnings.catch_warnings():
+            warnings.simplefilter("always", LongRunWarning)
+            warnings.showwarning = _show_warning
+            return args.handler(args)
     except MbuqError as exc:
         print(f"mbuq: error: {exc}", file=sys.stderr)
         # A missing optional dependency is a usage problem (install it or pick another option).

@@ -17,7 +17,10 @@ Executors, by name:
     CPU), one thread each, on the loopback interface; closed afterwards.
 ``"dask://HOST:PORT"``
     An existing ``dask.distributed`` scheduler (its workers need mbuq installed,
-    and numba for the compiled backend).
+    and numba for the compiled backend). :func:`check_executor` probes the address
+    before anything is compiled: nothing listening fails at once, something that is not
+    a scheduler (a web server) within :data:`PROBE_TIMEOUT` s, both as
+    :class:`SchedulerUnreachableError` (a ``ValueError``: ``mbuq run`` exits 2).
 
 A ``dask.distributed.Client`` object may be passed instead of a name.
 """
@@ -26,6 +29,7 @@ from __future__ import annotations
 
 import itertools
 import os
+import socket
 import threading
 import uuid
 from collections import deque
@@ -33,13 +37,82 @@ from concurrent.futures import ThreadPoolExecutor
 
 from ..errors import BackendError, MissingDependencyError
 
-__all__ = ["OrderedMerge", "run_blocks", "RETRIES", "executor_name"]
+__all__ = ["OrderedMerge", "run_blocks", "RETRIES", "executor_name", "check_executor",
+           "SchedulerUnreachableError", "CONNECT_TIMEOUT", "PROBE_TIMEOUT"]
 
 #: Dask retries of a block whose task raised (a lost worker is rescheduled regardless).
 RETRIES = 2
 #: Seconds to reach an existing scheduler before giving up (the whole run then fails
 #: within 10 s, the import of dask.distributed included).
 CONNECT_TIMEOUT = 8
+#: Seconds for an address to accept a TCP connection, and then to send the greeting a
+#: Dask scheduler sends first (:func:`check_executor`), before anything is compiled.
+PROBE_TIMEOUT = 3
+
+
+class SchedulerUnreachableError(BackendError, ValueError):
+    """A ``dask://HOST:PORT`` where no Dask scheduler answers: nothing listens there, the
+    host cannot be reached, or what answers is something else (a web server). A bad
+    address (a ``ValueError``: ``mbuq run`` exits 2), and a :class:`BackendError`."""
+
+
+def _host_port(executor: str) -> tuple[str, int]:
+    address = executor[len("dask://"):]
+    host, _, port = address.rpartition(":")
+    host = host[1:-1] if host.startswith("[") and host.endswith("]") else host
+    if not host or not port.isdigit() or not 0 < int(port) < 65536:
+        raise SchedulerUnreachableError(f"executor {executor!r}: expected dask://HOST:PORT "
+                                        "with a port number (e.g. dask://127.0.0.1:8786)")
+    return host, int(port)
+
+
+def check_executor(executor) -> None:
+    """Fail fast on a ``dask://HOST:PORT`` where no Dask scheduler answers.
+
+    One TCP connection, no Dask import: refused or unreachable within
+    :data:`PROBE_TIMEOUT` seconds is an error at once; so is a server that accepts it but
+    does not send, within :data:`PROBE_TIMEOUT`, the framed handshake a Dask scheduler
+    sends first (a web server waits for a request and sends nothing). The probe closes
+    before the handshake completes (the scheduler logs that at INFO level). Anything
+    else — other executors, a ``Client`` — passes unchecked.
+
+    Raises
+    ------
+    SchedulerUnreachableError
+    """
+    if not (isinstance(executor, str) and executor.startswith("dask://")):
+        return
+    host, port = _host_port(executor)
+    where = f"{host}:{port}"
+    try:
+        connection = socket.create_connection((host, port), timeout=PROBE_TIMEOUT)
+    except OSError as exc:
+        why = "timed out" if isinstance(exc, TimeoutError) else \
+            (exc.strerror or type(exc).__name__)
+        raise SchedulerUnreachableError(
+            f"executor {executor!r}: cannot reach a Dask scheduler at {where} (connecting: "
+            f"{why}); expected a running scheduler there (dask scheduler --port {port})") \
+            from None
+    greeting = b""
+    with connection:
+        connection.settimeout(PROBE_TIMEOUT)
+        try:
+            while len(greeting) < 8:
+                chunk = connection.recv(8 - len(greeting))
+                if not chunk:
+                    break
+                greeting += chunk
+        except OSError:
+            pass
+    # Dask's TCP frames start with their byte count, a little-endian uint64; text
+    # protocols that speak first (SSH, SMTP, FTP) start with ASCII, a huge number.
+    if len(greeting) < 8 or int.from_bytes(greeting, "little") >= 2**32:
+        said = "sent nothing" if not greeting else f"sent {greeting!r}"
+        raise SchedulerUnreachableError(
+            f"executor {executor!r}: cannot reach a Dask scheduler at {where}: something "
+            f"accepts connections there but {said} within {PROBE_TIMEOUT} s, where a "
+            "scheduler sends its handshake at once (a web server?); expected the address "
+            "of a Dask scheduler (port 8786 by default, not its dashboard's 8787)")
 
 
 class OrderedMerge:
@@ -141,8 +214,8 @@ def _dask_client(executor, workers):
         return outcome["client"], None, True
     error = outcome.get("error")
     why = f"{type(error).__name__}: {error}" if error is not None else "no answer"
-    raise BackendError(f"executor {executor!r}: cannot reach a Dask scheduler at {address} "
-                       f"within {CONNECT_TIMEOUT} s ({why})") from error
+    raise SchedulerUnreachableError(f"executor {executor!r}: cannot reach a Dask scheduler at "
+                                    f"{address} within {CONNECT_TIMEOUT} s ({why})") from error
 
 
 def _dask(job, blocks, executor, workers, merge: OrderedMerge) -> None:

@@ -14,13 +14,14 @@ from dataclasses import dataclass
 
 from ..errors import OptionError, ProblemFileError
 from ..model.options import OPTIONS
+from . import budget
 from .intrusive import intrusive
-from .model import model_class
+from .model import model_class, model_for
 from .monte_carlo import monte_carlo
 from .nisp import nisp, regression
 
 __all__ = ["Method", "METHODS", "DEFAULT_METHOD", "method_for", "methods_of", "option_names",
-           "accepts", "resolve"]
+           "accepts", "resolve", "budget_of", "expected_seconds"]
 
 DEFAULT_METHOD = "galerkin"
 _BASIS = ("order", "truncation", "q")
@@ -141,3 +142,38 @@ def resolve(method: Method, model_class, given: dict, analysis: dict, source: st
     scheme_options = {n: values.pop(n) for n in model_class.intrusive.get(method.name, ())
                       if method.intrusive}
     return values, model_options, scheme_options
+
+
+def budget_of(problem, method: str | None = None, **options) -> budget.Estimate:
+    """The :class:`~mbuq.engine.budget.Estimate` of ``propagate(problem, method,
+    **options)``, checked as :func:`~mbuq.engine.propagate` checks it first, without
+    running anything (a study checks every run it plans before the first).
+
+    Raises
+    ------
+    OptionError
+        As :func:`~mbuq.engine.propagate`, a :class:`~mbuq.engine.budget.BudgetError`
+        included.
+    """
+    cls = model_class(problem)
+    chosen = method_for(method, cls, problem.analysis)
+    run_options, model_options, _ = resolve(chosen, cls, options, problem.analysis,
+                                            problem.source)
+    return budget.check(chosen, model_for(problem, **model_options), run_options,
+                        given={k for k, v in options.items() if v is not None})
+
+
+def expected_seconds(problem, estimates) -> float:
+    """Seconds that runs of ``estimates`` (from :func:`budget_of`) on ``problem`` are
+    expected to take together: their linear algebra at
+    :data:`~mbuq.engine.budget.FLOPS` and their solves at the cost of the model's own
+    batched solve, measured on pilot chunks when they are many (an upper estimate for
+    Monte Carlo with compiled kernels, which are several times faster)."""
+    flops = sum(e.flops for e in estimates)
+    points = sum(e.points for e in estimates)
+    seconds = flops / budget.FLOPS
+    if points > budget.PILOT_FROM:
+        model = model_for(problem)
+        model.prepare()
+        seconds += budget.pce_seconds(budget.Estimate("", points=points), model)
+    return seconds

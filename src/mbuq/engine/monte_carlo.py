@@ -49,14 +49,16 @@ result's ``failed`` / ``dropped``.
 
 from __future__ import annotations
 
+import os
 import time as _time
 
 import numpy as np
 
 from ..errors import AssemblyError, BackendError, MissingDependencyError, OptionError
 from ..moments import RunningMoments
-from .blocks import BLOCK, BlockJob, Design, plan
-from .executors import OrderedMerge, executor_name, run_blocks
+from .blocks import BLOCK, Block, BlockJob, Design, plan
+from .budget import MAX_SAMPLES, PILOT_FROM, BudgetError, chunk_cost, note_long_run
+from .executors import OrderedMerge, check_executor, executor_name, run_blocks
 from .progress import Progress
 from .result import PropagationResult, QuantityResult
 
@@ -89,6 +91,28 @@ def _kernel(model, backend):
                                "compiled kernel; use backend='numpy'")
         return None, "numpy", f"no compiled kernel for {model.kind} problems"
     return kernel, "numba", None
+
+
+def _announce(model, job, total, block, backend, executor, workers) -> None:
+    """A :class:`~mbuq.engine.budget.LongRunWarning` before a run expected to take more
+    than a day: the cost of a chunk measured on pilot chunks of block 0 (the same samples
+    the run draws first), extrapolated to the run's chunks and spread over its workers."""
+    chunk = job.chunk
+    fixed, per_sample, pilot = chunk_cost(lambda m: job(Block(0, 0, m)), min(chunk, total))
+    chunks = (total // block) * -(-block // chunk) + -(-(total % block) // chunk)
+    if isinstance(executor, str) and executor.startswith("dask://") or \
+            not isinstance(executor, (str, type(None))):
+        parallel, where = 1, "per worker of the cluster"
+    else:
+        if executor == "dask":
+            parallel = workers or os.cpu_count() or 1
+        else:
+            parallel = min(workers or 1, os.cpu_count() or 1)
+        where = f"on {parallel} worker{'s' if parallel > 1 else ''}"
+    seconds = (chunks * fixed + total * per_sample) / parallel
+    note_long_run(seconds, f"monte-carlo of {float(total):.3g} samples",
+                  f"{(fixed / chunk + per_sample):.2g} s per sample measured on {pilot} "
+                  f"samples, {backend} backend, {where}", stacklevel=5)
 
 
 def monte_carlo(model, *, samples, seed, grid, drop_failed, chunk, workers, progress,
@@ -156,25 +180,30 @@ def monte_carlo(model, *, samples, seed, grid, drop_failed, chunk, workers, prog
     n_random = len(model.random_variables)
     if not n_random:
         raise OptionError(f"problem {model.name!r} has no random variables to propagate")
-    if grid and n ** n_random > 2**62:
-        raise OptionError(f"grid of {n} values per variable for {n_random} variables has more "
-                         "than 2**62 combinations")
+    if (n ** n_random if grid else n) > MAX_SAMPLES:
+        raise BudgetError(f"monte-carlo with samples={n}{' with grid' if grid else ''}: more "
+                          f"than 2**62 {'combinations' if grid else 'samples'} (the 64-bit "
+                          "sample index)")
+    if (n ** n_random if grid else n) < 2:
+        raise OptionError(f"Monte Carlo needs at least 2 samples for a standard deviation, "
+                         f"got samples={n}" + (" (per variable, with grid)" if grid else ""))
+    # An address where no scheduler answers fails now, before kernels are compiled.
+    check_executor(executor)
 
     generating = _time.perf_counter()
     kernel, backend, note = _kernel(model, backend)
     if chunk is None:
         chunk = COMPILED_CHUNK if kernel is not None else model.batch_size()
+    design = Design(model.distributions, n, seed, grid)
+    total = design.total
+    job = BlockJob(model, design, kernel, drop_failed, min(chunk, block))
+    if total * model.n_times > PILOT_FROM:
+        _announce(model, job, total, block, backend, executor, workers)
     generated = _time.perf_counter() - generating
 
     start = _time.perf_counter()
-    design = Design(model.distributions, n, seed, grid)
-    total = design.total
-    if total < 2:
-        raise OptionError(f"Monte Carlo needs at least 2 samples for a standard deviation, "
-                         f"got samples={n}" + (" (per variable, with grid)" if grid else ""))
     blocks = plan(total, block)
     bar = Progress("monte-carlo", total, progress)
-    job = BlockJob(model, design, kernel, drop_failed, min(chunk, block))
     moments = {level: RunningMoments() for level in model.levels}
     failed = resolved = done = 0
     reasons: dict = {}

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import time
 
+from . import budget
 from .methods import method_for, resolve
 from .model import Model, model_class, model_for
 from .result import PropagationResult
@@ -41,6 +42,14 @@ def propagate(problem, method: str | None = None, **options) -> PropagationResul
     ------
     OptionError
         An unknown method or option, or a refused value.
+    mbuq.engine.budget.BudgetError
+        A run that cannot fit in the memory available (the message gives the estimate),
+        or a Monte Carlo run of more than 2**62 samples; raised before any work.
+
+    Warns
+    -----
+    mbuq.engine.budget.LongRunWarning
+        Before a run expected to take more than a day (it runs anyway).
     AssemblyError, SingularConfigurationError, ConvergenceError, NonPhysicalParameterError
         Where the model fails for values in the support of the random variables.
 
@@ -77,7 +86,12 @@ def propagate(problem, method: str | None = None, **options) -> PropagationResul
                                                          problem.source)
     start = time.perf_counter()
     model = model_for(problem, **model_options)
+    # What cannot fit in memory is refused now, before deriving or solving anything.
+    estimate = budget.check(chosen, model, run_options,
+                            given={k for k, v in options.items() if v is not None})
     model.prepare()
+    if chosen.polynomial_chaos:  # Monte Carlo announces itself once its kernel is known
+        budget.note_long_run(budget.pce_seconds(estimate, model), estimate.what)
     prepared = time.perf_counter() - start
     result = chosen.run(model, **run_options, **scheme_options)
     result.setup_time_s += prepared

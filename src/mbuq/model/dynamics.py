@@ -150,8 +150,14 @@ def lagrange_equations(kinetic, potential, forces, q, qd):
     qd_column = sympy.Matrix(qd)
     grad_q = sympy.Matrix([differentiate(lagrangian, c) for c in q])
     bias = jacobian(momentum, q) * qd_column - grad_q - sympy.Matrix(list(forces))
-    # expand(): cheap (unlike simplify) and gives cse a flat sum to share terms from.
-    return mass.applyfunc(sympy.expand), bias.applyfunc(sympy.expand)
+    # expand(): cheap (unlike simplify) and gives cse a flat sum to share terms from; powers
+    # of sums stay powers (multinomial=False: an energy with (L0 + x)**100 stays small).
+    return mass.applyfunc(_expand), bias.applyfunc(_expand)
+
+
+def _expand(expr):
+    """Products distributed over sums, powers of sums kept (no multinomial expansion)."""
+    return sympy.expand(expr, multinomial=False)
 
 
 class DynamicsModel:

@@ -40,6 +40,11 @@ MOTIONS = ("closed-form", "integrate")
 
 def _integer(minimum: int):
     def check(value):
+        # A whole number in exponent notation (TOML reads `samples = 1e6` as a float) is
+        # the integer it names; 2.5 or 1e400 is not an integer.
+        if isinstance(value, (float, np.floating)) and np.isfinite(value) \
+                and float(value).is_integer():
+            value = int(value)
         if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)) \
                 or value < minimum:
             raise ValueError("expected a non-negative integer" if minimum == 0

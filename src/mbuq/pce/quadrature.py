@@ -14,7 +14,8 @@ import numpy as np
 from . import polynomials
 from .distributions import Distribution
 
-__all__ = ["Grid", "tensor_grid", "smolyak_grid", "gauss", "product_grid", "MAX_TENSOR_NODES"]
+__all__ = ["Grid", "tensor_grid", "smolyak_grid", "gauss", "product_grid", "MAX_TENSOR_NODES",
+           "smolyak_size", "product_grid_size"]
 
 #: Largest tensor grid :func:`product_grid` builds before it switches to a Smolyak grid.
 MAX_TENSOR_NODES = 20_000
@@ -169,3 +170,75 @@ def product_grid(basis, smolyak_level: int, max_nodes: int | None = None) -> Gri
     if np.prod(counts.astype(float)) <= limit:
         return tensor_grid(basis.distributions, counts)
     return smolyak_grid(basis.distributions, smolyak_level)
+
+
+# -- sizes, without building ------------------------------------------------------------
+def _symmetric(family) -> bool:
+    """Whether the family's Gauss rules are symmetric about 0 (every odd rule holds 0,
+    which is also the one-node rule's node)."""
+    return family.name in ("legendre", "hermite") or \
+        (family.name == "jacobi" and family.a == family.b)
+
+
+def _times(a: list, b: list, top: int) -> list:
+    """Product of two polynomials (coefficient lists), truncated above degree ``top``."""
+    out = [0] * (top + 1)
+    for i, x in enumerate(a):
+        if x:
+            for j, y in enumerate(b[:top + 1 - i]):
+                out[i + j] += x * y
+    return out
+
+
+def _power(a: list, n: int, top: int) -> list:
+    out = [1] + [0] * top
+    while n:
+        if n & 1:
+            out = _times(out, a, top)
+        a = _times(a, a, top)
+        n >>= 1
+    return out
+
+
+def smolyak_size(distributions, level: int) -> tuple[int, int]:
+    """``(nodes, built)`` of :func:`smolyak_grid` without building it: ``built`` the nodes
+    of its tensor rules before coincident ones are merged (what its construction holds),
+    ``nodes`` the merged count.
+
+    Counted with generating functions over the Smolyak excess ``e = i - 1`` of each
+    variable: rule ``i`` has ``i`` nodes. Merged: the rules of a symmetric family (Legendre,
+    Hermite, symmetric Jacobi) share only 0, which every odd rule holds; other families
+    share none. ``nodes`` is exact under that assumption (nodes whose weights cancel
+    exactly would be dropped too: an estimate to within a few per cent, tested).
+    """
+    families = _families(distributions)
+    d, level = len(families), int(level)
+    if level < 0:
+        raise ValueError(f"Smolyak level must be >= 0, got {level}")
+    low = max(0, level - d + 1)
+    every = [e + 1 for e in range(level + 1)]  # h(x): rule e + 1 has e + 1 nodes
+    built = sum(_power(every, d, level)[low:])
+    n_sym = sum(_symmetric(f) for f in families)
+    # Symmetric variable: 0 (taken by any odd rule) or a non-zero node of rule e + 1.
+    nonzero = [0] + [e + 1 - (e % 2 == 0) for e in range(1, level + 1)]
+    rest = _power(every, d - n_sym, level)
+    with_zero = _times(_power([1] + nonzero[1:], n_sym, level), rest, level)
+    without_zero = _times(_power(nonzero, n_sym, level), rest, level)
+    # A node whose non-zero coordinates use excess S is in the grid when S <= level and
+    # S >= low, or when one of its coordinates is 0 (whose rule's excess can make up the
+    # rest: any even number, and low..level holds one when d >= 2).
+    nodes = sum(with_zero) - sum(without_zero[:low]) if d >= 2 else built
+    return int(nodes), int(built)
+
+
+def product_grid_size(distributions, max_degree: int, smolyak_level: int,
+                      max_nodes: int | None = None) -> tuple[str, int, int]:
+    """``(kind, nodes, built)`` of :func:`product_grid` for a basis whose highest degree
+    in every variable is ``max_degree``, without building it (see :func:`smolyak_size`)."""
+    limit = MAX_TENSOR_NODES if max_nodes is None else max_nodes
+    d = len(_families(distributions))
+    tensor = (2 * int(max_degree) + 1) ** d
+    if tensor <= limit:
+        return "tensor", tensor, tensor
+    nodes, built = smolyak_size(distributions, smolyak_level)
+    return "smolyak", nodes, built

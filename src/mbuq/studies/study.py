@@ -32,6 +32,8 @@ from pathlib import Path
 import numpy as np
 
 from ..engine import METHODS, propagate
+from ..engine.budget import BudgetError, note_long_run
+from ..engine.methods import budget_of, expected_seconds
 from ..engine.result import json_lists
 from ..errors import StudyError
 from .units import quantity_units
@@ -413,6 +415,36 @@ def _reference(problem, spec, max_order, grid, seed, progress, max_nodes=EXACT_M
     return Reference(spec, f"{kind}, order {arg}", result)
 
 
+def _check_budget(problem, method, orders, samples, grid, ref_spec, max_nodes) -> None:
+    """Every run of the study checked before the first one starts: what cannot fit in
+    memory (or exceeds the sample index) is refused now, naming its flag; a study
+    expected to take more than a day says so (:mod:`mbuq.engine.budget`)."""
+    kind, arg = ref_spec
+    if kind == "exact":
+        order, nodes = exact_reference_settings(len(problem.random_variables), max(orders),
+                                                max_nodes)
+        planned = [("--reference", f"exact (order {order} for --orders up to {max(orders)})",
+                    "nisp", {"order": order, "nodes": nodes})]
+    elif kind == "monte-carlo":
+        planned = [("--reference", f"{kind}:{arg}", kind, {"samples": arg, "grid": grid})]
+    else:
+        planned = [("--reference", f"{kind}:{arg}", kind, {"order": arg})]
+    planned += [("--orders", order, method, {"order": order}) for order in orders]
+    planned += [("--samples", n, "monte-carlo", {"samples": n, "grid": grid}) for n in samples]
+    estimates = []
+    for flag, value, name, options in planned:
+        try:
+            estimates.append(budget_of(problem, name, **options))
+        except BudgetError as exc:
+            shown = f"{float(value):.3g}" if isinstance(value, int) and value >= 10**12 \
+                else value
+            raise StudyError(f"{flag} {shown}: {exc}") from None
+    seconds = expected_seconds(problem, estimates)
+    note_long_run(seconds, f"the study of {problem.name!r} ({len(planned)} runs)",
+                  "from the model's numpy solve timed on pilot chunks; compiled Monte Carlo "
+                  "kernels are several times faster", stacklevel=4)
+
+
 def _max_difference(result, other, levels):
     """Largest relative difference of ``other`` to ``result`` over the studied quantities."""
     worst = None
@@ -494,6 +526,8 @@ def run_study(problem, orders, samples, method="galerkin", grid=False, reference
     n_random = len(problem.random_variables)
     if n_random == 0:
         raise StudyError(f"problem {problem.name!r} has no random variables: nothing to study")
+
+    _check_budget(problem, method, orders, samples, grid, ref_spec, int(exact_max_nodes))
 
     ref = _reference(problem, ref_spec, max(orders), grid, int(seed), progress,
                      int(exact_max_nodes))
