@@ -278,6 +278,7 @@ class _Loader:
         parameters, param_rvs = self.parameters()
         random_variables += param_rvs
         coordinates = self.coordinates()
+        self.velocities(coordinates)
         constraints = self.equations("constraints", "constraints")
         outputs = self.equations("outputs", "outputs")
         self.check_structure(coordinates, constraints)
@@ -450,15 +451,32 @@ class _Loader:
                 out.append(Coordinate(name, False, guess=guess))
         return out
 
+    def velocities(self, coordinates: list) -> None:
+        """Declare ``<coordinate>_dot`` for every coordinate: its velocity, usable in
+        ``[outputs]``; refuse a declared name that collides with one."""
+        for c in coordinates:
+            velocity = f"{c.name}_dot"
+            if velocity in self.declared:
+                raise self.err(f"{self.declared[velocity]}.{velocity}", None,
+                               f"{velocity!r} is the velocity of coordinate {c.name!r} (usable "
+                               "in [outputs]); choose another name")
+            self.declare("velocities", velocity)
+
     def equations(self, section: str, context: str) -> list:
         raw = self.table(section)
-        names = self.names("coordinates", "parameters")
-        forb = self.forbidden(("coordinates", "parameters"), time=False, context=context)
+        # Outputs may use the velocities (Z = Ψ(q, q̇; s)); constraints may not.
+        allowed = ("coordinates", "parameters") + (("velocities",) if section == "outputs"
+                                                   else ())
+        names = self.names(*allowed)
+        forb = self.forbidden(allowed, time=False, context=context)
         out = []
         for name, text in raw.items():
             key = f"{section}.{name}"
             if not isinstance(name, str) or not name.isidentifier() or not name.isascii():
                 raise self.err(key, None, f"{name!r} is not a valid name")
+            if section == "outputs" and self.declared.get(name) == "velocities":
+                raise self.err(key, None, f"output name {name!r} is the velocity of coordinate "
+                                          f"{name[:-len('_dot')]!r}; choose another name")
             if section == "outputs" and name in self.declared:
                 raise self.err(key, None, f"output name {name!r} is already declared in "
                                           f"[{self.declared[name]}]")
@@ -476,11 +494,12 @@ class _Loader:
                                "a file without [constraints] is an open chain: every coordinate "
                                f"must be driven, but {dependent} are not")
             return
-        if len(constraints) != len(dependent):
+        if len(constraints) < len(dependent):
             raise self.err("[constraints]", None,
                            f"{len(constraints)} constraint(s) {[e.name for e in constraints]} "
-                           f"but {len(dependent)} dependent coordinate(s) {dependent}; the "
-                           "numbers must be equal")
+                           f"but {len(dependent)} dependent coordinate(s) {dependent}; fewer "
+                           "equations than unknowns leave the mechanism undetermined: drive "
+                           "more coordinates or add constraints")
         used = set().union(*(e.expr.free_symbols for e in constraints))
         for name in dependent:
             if self.symbols[name] not in used:

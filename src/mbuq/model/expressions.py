@@ -513,6 +513,11 @@ class _Builder:
         if name in FUNCTIONS:
             raise self._error(f"function {name!r} used without calling it")
         known = sorted(self.names)
+        velocities = [n for n in known if n.endswith("_dot")]
+        if name.endswith("_dot") and velocities:
+            raise self._error(f"unknown symbol {name!r}: {name[:-4]!r} is not a coordinate, so "
+                              f"it has no velocity; velocities usable here: {velocities}; "
+                              f"declared names usable here: {known}")
         raise self._error(f"unknown symbol {name!r}; declared names usable here: {known}")
 
     def _call(self, node: ast.Call):

@@ -42,6 +42,9 @@ kernel          groups            shape
 ``psi``         ``(q, s)``        ``(n_o,)``
 ``psi_q``       ``(q, s)``        ``(n_o, n)``
 ``psi_gamma``   ``(q, qd, s)``    ``(n_o,)``
+``outputs``     ``(q, qd, s)``    ``(n_o,)``
+``outputs_q``   ``(q, qd, s)``    ``(n_o, n)``
+``outputs_qd``  ``(q, qd, s)``    ``(n_o, n)``
 ``drive``       ``(s, t)``        ``(3, r)``
 ``guess``       ``(s,)``          ``(k,)``
 ``parameters``  ``(x,)``          ``(m,)``
@@ -50,6 +53,12 @@ kernel          groups            shape
 ``q``/``qd`` hold all n coordinates in declaration order (driven and
 dependent mixed, as declared), ``s`` the m parameters, ``x`` the random
 variables (physical values), ``t`` the time in s.
+
+``outputs``, ``outputs_q`` and ``outputs_qd`` are Ψ, Ψ_q and Ψ_q̇ of every output,
+velocity outputs included (outputs that use coordinate velocities,
+:attr:`~mbuq.model.symbolic.SymbolicModel.velocity_outputs`). ``psi`` and ``psi_q`` are
+the same matrices for problems without velocity outputs; with some, they have no
+``(q, s)`` form and asking for them raises ``ValueError``.
 
 The ``parameters`` kernel computes the parameters one after the other from
 their definitions (:attr:`~mbuq.model.symbolic.SymbolicModel.parameter_assignments`),
@@ -201,6 +210,10 @@ class Kernel:
         return f"Kernel({self.name}({names}) -> shape {self.shape})"
 
 
+#: Kernels of Ψ in ``(q, s)`` only: undefined when some output uses velocities.
+_POSITION_ONLY = ("psi", "psi_q")
+
+
 class KernelSet:
     """The kernels of one problem, each generated on first use and cached.
 
@@ -216,6 +229,9 @@ class KernelSet:
         "psi": ("psi", ("q", "s"), True),
         "psi_q": ("psi_q", ("q", "s"), False),
         "psi_gamma": ("psi_gamma", ("q", "qd", "s"), True),
+        "outputs": ("psi", ("q", "qd", "s"), True),
+        "outputs_q": ("psi_q", ("q", "qd", "s"), False),
+        "outputs_qd": ("psi_qd", ("q", "qd", "s"), False),
         "drive": ("drive", ("s", "t"), False),
         "guess": ("guess", ("s",), True),
         "parameters": ("parameters", ("x",), True),
@@ -232,6 +248,10 @@ class KernelSet:
         if name not in self._cache:
             attr, groups, vector = spec
             sm = self.symbolic
+            if name in _POSITION_ONLY and sm.velocity_outputs:
+                raise ValueError(
+                    f"kernel {name}(q, s): outputs {list(sm.velocity_output_names)} use "
+                    f"coordinate velocities; use outputs{name[3:]}(q, qd, s)")
             table = {"q": sm.q, "qd": sm.qd, "s": sm.s, "x": sm.x, "t": sm.t}
             arguments = [(g, table[g]) for g in groups]
             if name == "parameters" and sm.parameter_assignments is not None:
@@ -253,6 +273,8 @@ class KernelSet:
         """Generate every kernel now (the lean solver's staged kernels included), so that
         later timings exclude code generation."""
         for name in self._SPEC:
+            if name in _POSITION_ONLY and self.symbolic.velocity_outputs:
+                continue
             getattr(self, name).generate()
         self.generate_staged()
 

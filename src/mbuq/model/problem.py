@@ -1,5 +1,5 @@
 """A mechanism described by equations: parameters, random variables, coordinates,
-constraints Φ(q; s) = 0 and outputs Z = Ψ(q; s).
+constraints Φ(q; s) = 0 and outputs Z = Ψ(q; s) (or Ψ(q, q̇; s): velocity outputs).
 
 A :class:`Problem` is built by :func:`mbuq.io.load` from a problem file (or
 directly, by code that already holds sympy expressions). It holds symbolic
@@ -192,8 +192,15 @@ class Problem:
 
     @property
     def dof(self) -> int:
-        """Degrees of freedom, n - n_c (equal to the number of driven coordinates)."""
-        return len(self.coordinates) - len(self.constraints)
+        """Degrees of freedom: the number of driven coordinates (n - n_c, unless some
+        constraints are redundant: more equations than dependent coordinates)."""
+        return sum(1 for c in self.coordinates if c.driven)
+
+    @property
+    def redundant(self) -> int:
+        """Constraints beyond the dependent coordinates' number (0 for a square system);
+        they are solved in the least-squares sense and must be consistent."""
+        return len(self.constraints) - sum(1 for c in self.coordinates if not c.driven)
 
     @property
     def is_open_chain(self) -> bool:

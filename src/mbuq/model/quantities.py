@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from functools import cached_property
 
 import numpy as np
@@ -12,10 +12,13 @@ __all__ = ["QuantitySet"]
 
 @dataclass(frozen=True)
 class QuantitySet:
-    """The reported quantities of a problem, identical at every level.
+    """The reported quantities of a problem.
 
     They are, in this order: the dependent coordinates, the driven
     coordinates whose motion depends on a random variable, and the outputs.
+    Every level has them all, except that outputs in the coordinate velocities
+    (velocity outputs) have no acceleration level: :attr:`omitted` lists them,
+    and their values there are NaN placeholders that results leave out.
 
     Attributes
     ----------
@@ -23,11 +26,15 @@ class QuantitySet:
     coordinate_index : ndarray of int
         Positions in ``q`` of the reported coordinates.
     n_outputs : int
+    omitted : dict of str to tuple of str
+        ``{level: names}`` of the quantities a level does not report (only levels that
+        omit some are keys).
     """
 
     names: tuple
     coordinate_index: np.ndarray
     n_outputs: int
+    omitted: dict = field(default_factory=dict)
 
     @classmethod
     def of(cls, problem) -> QuantitySet:
@@ -40,7 +47,14 @@ class QuantitySet:
                 random_driven.append(index)
         index = np.array(list(sm.u_index) + random_driven, dtype=int)
         names = tuple(problem.coordinate_names[i] for i in index) + tuple(problem.output_names)
-        return cls(names, index, len(problem.output_names))
+        velocity = sm.velocity_output_names
+        return cls(names, index, len(problem.output_names),
+                   {"acceleration": velocity} if velocity else {})
+
+    def at(self, level: str) -> tuple:
+        """The names a level reports, in :attr:`names` order."""
+        left_out = self.omitted.get(level, ())
+        return tuple(n for n in self.names if n not in left_out)
 
     @cached_property
     def size(self) -> int:

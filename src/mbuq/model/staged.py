@@ -15,8 +15,14 @@ prelude   s, v, v̇ (per time step)    every subexpression free of u and u̇
 newton    u (each iteration)         Φ, Φ_u (sharing common subexpressions)
 solution  u (converged)              Φ_u, Φ_v, Ψ, Ψ_q, and the u̇-free factors
                                      of γ and Ψ̇_q q̇
-rates     u̇                          γ, Ψ̇_q q̇ from those factors
+rates     u̇                          γ, Ψ̇_q q̇ from those factors; Ψ, Ψ_q q̇
+                                     and Ψ_q̇ of the velocity outputs
 ========  =========================  ==========================================
+
+Velocity outputs (outputs in the coordinate velocities,
+:attr:`~mbuq.model.symbolic.SymbolicModel.velocity_outputs`) are known only once u̇ is:
+``solution`` holds 0 in their rows of Ψ and Ψ_q, and ``rates`` appends their Ψ, Ψ_q q̇
+and Ψ_q̇, from which :meth:`StagedKernels.velocity_output_levels` completes the levels.
 
 A subexpression is moved ("hoisted") to the earliest stage where all its
 symbols are known: maximal subtrees, and for sums and products the group of
@@ -33,6 +39,7 @@ returns a flat list whose entries are floats (constants) or arrays.
 
 from __future__ import annotations
 
+import numpy as np
 import sympy
 
 __all__ = ["StagedKernels"]
@@ -141,7 +148,10 @@ class StagedKernels:
         ``solution(*u, *c, *s, *v, *vd) -> [*Φ_u, *Φ_v (n_c·r), *Ψ (n_o), *Ψ_q (n_o·n), *h]``
         where ``h`` are the u̇-free factors passed on to ``rates``.
     rates : callable
-        ``rates(*ud, *h, *u, *s, *v, *vd) -> [*γ (n_c), *Ψ̇_q q̇ (n_o)]``.
+        ``rates(*ud, *h, *u, *s, *v, *vd) -> [*γ (n_c), *Ψ̇_q q̇ (n_o), *w]``, where ``w``
+        are, for the velocity outputs, ``[*Ψ (n_w), *Ψ_q q̇ (n_w), *Ψ_q̇ (n_w·n)]``.
+    velocity_outputs : tuple of int
+        Positions of the velocity outputs among the outputs; ``n_w`` of them.
     n_prelude, n_factors : int
         Lengths of ``c`` and ``h``.
     """
@@ -155,16 +165,28 @@ class StagedKernels:
         s = list(sm.s)
         self.k, self.r, self.n = len(u), len(v), len(sm.q)
         self.n_c, self.n_o = sm.phi.rows, sm.psi.rows
+        self.velocity_outputs = tuple(sm.velocity_outputs)
+        self.n_w = len(self.velocity_outputs)
         base = s + v + vd
 
+        # Velocity outputs: Ψ, Ψ_q q̇ and Ψ_q̇ once u̇ is known (zero placeholders before).
+        psi, psi_q = sm.psi.copy(), sm.psi_q.copy()
+        qd = sympy.Matrix(sm.qd) if sm.qd else sympy.zeros(0, 1)
+        late = [sm.psi[o] for o in self.velocity_outputs]
+        late += [(sm.psi_q[o, :] * qd)[0, 0] for o in self.velocity_outputs]
+        late += [sm.psi_qd[o, i] for o in self.velocity_outputs for i in range(self.n)]
+        for o in self.velocity_outputs:
+            psi[o, 0] = sympy.Integer(0)
+            psi_q[o, :] = sympy.zeros(1, self.n)
+
         rates_hoist = Hoister(ud, "h")
-        rates = [rates_hoist(e) for e in list(sm.gamma) + list(sm.psi_gamma)]
+        rates = [rates_hoist(e) for e in list(sm.gamma) + list(sm.psi_gamma) + late]
         factors = rates_hoist.symbols
 
         pre = Hoister(u, "c")
         newton = [pre(e) for e in list(sm.phi) + list(sm.phi_u)]
-        solution = [pre(e) for e in list(sm.phi_u) + list(sm.phi_v) + list(sm.psi)
-                    + list(sm.psi_q) + rates_hoist.expressions]
+        solution = [pre(e) for e in list(sm.phi_u) + list(sm.phi_v) + list(psi)
+                    + list(psi_q) + rates_hoist.expressions]
         c = pre.symbols
         self.n_prelude, self.n_factors = len(c), len(factors)
 
@@ -172,6 +194,21 @@ class StagedKernels:
         self.newton = _lambdify(u + c + base, newton)
         self.solution = _lambdify(u + c + base, solution)
         self.rates = _lambdify(ud + factors + u + base, rates)
+
+    def velocity_output_levels(self, z: list, zd: list, zdd: list, w: list, qdd: list):
+        """Complete the output levels ``z``, ``zd``, ``zdd`` (lists of n_o components,
+        changed in place) with the velocity outputs, from the entries ``w`` that
+        :attr:`rates` appends and the accelerations ``qdd`` (n components): Z = Ψ,
+        Ż = Ψ_q q̇ + Ψ_q̇ q̈, and NaN for Z̈ (not reported at the acceleration level)."""
+        n_w, n = self.n_w, self.n
+        for j, o in enumerate(self.velocity_outputs):
+            row = w[2 * n_w + j * n:2 * n_w + (j + 1) * n]
+            rate = w[n_w + j]
+            for a, b in zip(row, qdd):
+                if np.ndim(a) or a != 0:  # constant zeros (most of Ψ_q̇) skipped
+                    rate = rate + a * b
+            z[o], zd[o], zdd[o] = w[j], rate, np.nan
+        return z, zd, zdd
 
     def __repr__(self) -> str:
         return (f"StagedKernels(k={self.k}, r={self.r}, n_c={self.n_c}, n_o={self.n_o}, "

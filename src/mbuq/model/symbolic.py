@@ -11,9 +11,10 @@ name               meaning                                     shape
 ``phi_u``          ∂Φ/∂u                                       (n_c, k)
 ``phi_v``          ∂Φ/∂v                                       (n_c, r)
 ``gamma``          (Φ_q q̇)_q q̇ (quadratic velocity term)       (n_c,)
-``psi``            Ψ(q; s)                                     (n_o,)
+``psi``            Ψ(q, q̇; s)                                  (n_o,)
 ``psi_q``          ∂Ψ/∂q                                       (n_o, n)
-``psi_gamma``      (Ψ_q q̇)_q q̇ = Ψ̇_q q̇                          (n_o,)
+``psi_qd``         ∂Ψ/∂q̇ (0 but for velocity outputs)          (n_o, n)
+``psi_gamma``      (Ψ_q q̇)_q q̇ = Ψ̇_q q̇ (0: velocity outputs)   (n_o,)
 ``drive``          rows v(s, t), v̇(s, t), v̈(s, t)              (3, r)
 ``guess``          initial guess of u (s)                      (k,)
 ``parameters``     s as a function of the random variables x   (m,)
@@ -34,6 +35,12 @@ there (:func:`mbuq.model.expressions.jacobian`).
 so that velocity and acceleration follow from
 Φ_u u̇ = -Φ_v v̇ and Φ_u ü = -γ - Φ_v v̈, and outputs from Ż = Ψ_q q̇,
 Z̈ = Ψ_q q̈ + (Ψ_q q̇)_q q̇.
+
+*Velocity outputs* (:attr:`SymbolicModel.velocity_outputs`) use coordinate velocities,
+written ``<coordinate>_dot`` in a file (a transmission ratio ``theta3_dot/theta1_dot``):
+Z = Ψ(q, q̇; s), reported at the position level, and Ż = Ψ_q q̇ + Ψ_q̇ q̈ at the
+velocity level. Their acceleration would need the jerk q⃛, which kinematics does not
+compute: it is not reported (``psi_gamma`` is 0 on their rows).
 """
 
 from __future__ import annotations
@@ -62,8 +69,13 @@ class SymbolicModel:
         Random variables, in ``problem.random_variable_names`` order.
     t : sympy.Symbol
         Time (s).
-    phi, phi_q, phi_u, phi_v, gamma, psi, psi_q, psi_gamma, drive, guess, parameters
+    phi, phi_q, phi_u, phi_v, gamma, psi, psi_q, psi_qd, psi_gamma, drive, guess, parameters
         ``sympy.Matrix`` objects, shapes in the module docstring (vectors as columns).
+    velocity_outputs : tuple of int
+        Positions (in ``problem.outputs``) of the outputs that use coordinate velocities;
+        their velocity symbols ``<coordinate>_dot`` are replaced by ``qd`` in ``psi``.
+    velocity_output_names : tuple of str
+        Their names.
     parameter_assignments : list of (sympy.Symbol, sympy.Expr)
         Every parameter with its definition, in dependency order (see the module
         docstring); None if the definitions do not form such an order.
@@ -92,9 +104,17 @@ class SymbolicModel:
         self.phi_v = _jacobian(self.phi, v)
         self.gamma = _quadratic_velocity_term(self.phi_q, self.q, qd)
 
-        self.psi = _column([e.expr for e in problem.outputs])
+        dots = _velocity_symbols(problem, self.qd)
+        self.psi = _column([e.expr.xreplace(dots) for e in problem.outputs])
+        self.velocity_outputs = tuple(o for o, e in enumerate(self.psi)
+                                      if e.free_symbols & set(self.qd))
+        self.velocity_output_names = tuple(problem.outputs[o].name
+                                           for o in self.velocity_outputs)
         self.psi_q = _jacobian(self.psi, self.q)
+        self.psi_qd = _jacobian(self.psi, self.qd)
         self.psi_gamma = _quadratic_velocity_term(self.psi_q, self.q, qd)
+        for o in self.velocity_outputs:
+            self.psi_gamma[o, 0] = sympy.Integer(0)  # no acceleration level: see the docstring
 
         driven = [c for c in problem.coordinates if c.driven]
         self.drive = sympy.Matrix([[c.value for c in driven], [c.velocity for c in driven],
@@ -199,6 +219,19 @@ def _dependencies(assignments: list) -> dict:
     return deps
 
 
+def _velocity_symbols(problem, qd: list) -> dict:
+    """``{<coordinate>_dot symbol: q̇ symbol}`` for the velocity names the problem
+    declares (a problem file declares one per coordinate); never a parameter's or a
+    coordinate's own symbol."""
+    taken = {p.name for p in problem.parameters} | {c.name for c in problem.coordinates}
+    out = {}
+    for c, velocity in zip(problem.coordinates, qd):
+        name = f"{c.name}_dot"
+        if name in problem.symbols and name not in taken:
+            out[problem.symbols[name]] = velocity
+    return out
+
+
 def _column(entries: list) -> sympy.Matrix:
     return sympy.Matrix(entries) if entries else sympy.zeros(0, 1)
 
@@ -212,5 +245,12 @@ def _quadratic_velocity_term(jac: sympy.Matrix, q: list, qd: sympy.Matrix) -> sy
     """(J q̇)_q q̇ for a Jacobian J(q): the part of d²/dt² f(q) not multiplying q̈."""
     if jac.rows == 0 or not q:
         return sympy.zeros(jac.rows, 1)
-    # expand() so printed terms read like a hand derivation; cheap, unlike simplify().
-    return (jacobian(jac * qd, q) * qd).applyfunc(sympy.expand)
+    # expand() so printed terms read like a hand derivation; cheap, unlike simplify(),
+    # as long as powers of sums stay powers: multinomial=False, or (x + y + L0)**98 would
+    # become a sum of thousands of terms.
+    return (jacobian(jac * qd, q) * qd).applyfunc(_expand)
+
+
+def _expand(expr):
+    """Products distributed over sums, powers of sums kept (no multinomial expansion)."""
+    return sympy.expand(expr, multinomial=False)

@@ -55,8 +55,10 @@ def coordinate_units(problem=None, names=None) -> dict:
             units[c.name] = "m"
         else:
             units[c.name] = "rad" if problem.symbols[c.name] in angles else "m"
+    velocity = set(getattr(getattr(problem, "symbolic", None), "velocity_output_names", ()))
     for name in getattr(problem, "output_names", ()):
-        units[name] = "m"
+        # An output in the velocities (a transmission ratio, a speed) has no unit to guess.
+        units[name] = "" if name in velocity else "m"
     return units
 
 
