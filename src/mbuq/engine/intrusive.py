@@ -16,9 +16,21 @@ from __future__ import annotations
 
 import time
 
+from .error_estimate import Estimate, reference_estimate, tail_estimate
+from .kinks import kink_warnings
 from .spectral import SpectralSetup, basis_of
 
-__all__ = ["intrusive"]
+__all__ = ["intrusive", "intrusive_estimate"]
+
+
+def intrusive_estimate(setup: SpectralSetup, screened, coefficients: dict) -> Estimate:
+    """The error estimate of an intrusive scheme's coefficients: against the quadrature
+    moments of the node solves when the screen solved (a kinematic chain), else from the
+    coefficients' tail (:mod:`mbuq.engine.error_estimate`)."""
+    if screened.values is not None:
+        return reference_estimate(coefficients, setup.basis, setup.grid.weights,
+                                  screened.values)
+    return tail_estimate(coefficients, setup.basis)
 
 
 def intrusive(method: str):
@@ -31,9 +43,13 @@ def intrusive(method: str):
         coefficients, extra = model.galerkin_coefficients(method, setup, screened,
                                                           **scheme_options)
         wall = time.perf_counter() - start
-        return setup.result(method, coefficients, wall, samples=None, seed=None,
+        estimate = intrusive_estimate(setup, screened, coefficients)
+        estimate.info["time_s"] = time.perf_counter() - start - wall
+        warnings = kink_warnings(model, setup, screened)
+        return setup.result(method, coefficients, wall, estimate, samples=None, seed=None,
                             nodes=setup.n_nodes,
-                            extra={"quadrature": setup.grid.kind, **extra})
+                            extra={"quadrature": setup.grid.kind, **extra},
+                            warnings=warnings)
 
     run.__name__ = run.__qualname__ = method.replace("-", "_")
     run.__doc__ = (f"The {method} scheme of the model (see :mod:`mbuq.engine.intrusive`): "

@@ -27,9 +27,19 @@ import numpy as np
 
 from ..errors import OptionError
 from ..pce.quadrature import Grid
+from .error_estimate import (
+    Estimate,
+    combine,
+    jackknife_estimate,
+    line_sizes,
+    quadrature_estimate,
+    reference_estimate,
+    tail_estimate,
+)
+from .kinks import kink_warnings
 from .spectral import SpectralSetup, basis_of, quadrature_grid
 
-__all__ = ["nisp", "regression"]
+__all__ = ["nisp", "regression", "nisp_estimate", "regression_estimate", "resolves"]
 
 
 def nisp(model, *, order, truncation, q, quadrature, nodes, level):
@@ -55,10 +65,52 @@ def nisp(model, *, order, truncation, q, quadrature, nodes, level):
     start = time.perf_counter()
     basis = basis_of(model, order, truncation, q)
     setup = SpectralSetup.build(model, basis, quadrature_grid(basis, quadrature, nodes, level))
-    coefficients = setup.project_solution(setup.solve_nodes())
+    solution = setup.solve_nodes()
+    coefficients = setup.project_solution(solution)
     wall = time.perf_counter() - start
-    return setup.result("nisp", coefficients, wall, samples=None, seed=None,
-                        nodes=setup.n_nodes, extra={"quadrature": setup.grid.kind})
+    # The Smolyak level in force (a user's Smolyak grid: default the order; the default
+    # grid's Smolyak fallback, None: order + 1).
+    smolyak = (order if level is None else int(level)) if quadrature == "smolyak" else None
+    estimate = _timed(nisp_estimate, model, setup, solution, coefficients, smolyak)
+    warnings = kink_warnings(model, setup, solution)
+    return setup.result("nisp", coefficients, wall, estimate, samples=None, seed=None,
+                        nodes=setup.n_nodes, extra={"quadrature": setup.grid.kind},
+                        warnings=warnings)
+
+
+def nisp_estimate(model, setup, solution, coefficients, level=None):
+    """NISP's error estimate: the std against the grid's own quadrature moments when the
+    grid resolves more than the basis (else the coefficients' tail), the mean from the
+    quadrature's refinement along the centre lines (:mod:`mbuq.engine.error_estimate`)."""
+    basis, grid = setup.basis, setup.grid
+    if resolves(grid, basis, level):
+        std_part = reference_estimate(coefficients, basis, grid.weights, solution.values)
+    else:
+        std_part = tail_estimate(coefficients, basis)
+        std_part.levels = {lv: (np.zeros_like(s), s) for lv, (_, s) in std_part.levels.items()}
+    sizes, centre = line_sizes(grid, basis, level)
+    mean_part = quadrature_estimate(model, basis, grid, solution.values, sizes, centre)
+    return combine(std_part, mean_part)
+
+
+def resolves(grid, basis, level=None) -> bool:
+    """Whether ``grid``'s quadrature moments resolve more than ``basis`` does: a tensor
+    grid of at least ``p_j + 2`` nodes in every variable, a Smolyak grid of level at
+    least ``P + 1`` (``level`` None: the default grid's, ``P + 1``)."""
+    if grid.kind == "tensor":
+        return all(np.unique(grid.nodes[:, j]).size >= p + 2
+                   for j, p in enumerate(basis.max_degrees))
+    if grid.kind == "smolyak":
+        return level is None or int(level) >= basis.order + 1
+    return False
+
+
+def _timed(function, *args) -> Estimate:
+    """``function(*args)`` with its wall time in the estimate's ``info["time_s"]``."""
+    start = time.perf_counter()
+    estimate = function(*args)
+    estimate.info["time_s"] = time.perf_counter() - start
+    return estimate
 
 
 def regression(model, *, order, truncation, q, oversampling, seed):
@@ -90,7 +142,10 @@ def regression(model, *, order, truncation, q, oversampling, seed):
     solution = setup.solve_nodes()
     # Random design points rarely reach the tails of an unbounded distribution; the
     # Gauss nodes the other PCE methods use do, so the assembly check covers them too.
-    SpectralSetup.build(model, basis).solve_nodes(screen=True)
+    # On a kinematic chain the check solves, and its node values are the error
+    # estimate's reference.
+    gauss_setup = SpectralSetup.build(model, basis)
+    gauss, gauss_grid = gauss_setup.solve_nodes(screen=True), gauss_setup.grid
     # Columns scaled to unit norm keep the least-squares problem well conditioned.
     scale = np.sqrt(basis.norms)
     scaled = setup.design / scale
@@ -101,5 +156,17 @@ def regression(model, *, order, truncation, q, oversampling, seed):
     setup.projector = np.linalg.pinv(scaled) / scale[:, None]
     coefficients = setup.project_solution(solution)
     wall = time.perf_counter() - start
-    return setup.result("regression", coefficients, wall, samples=count, seed=seed,
-                        nodes=setup.n_nodes, extra={"oversampling": oversampling})
+    estimate = _timed(regression_estimate, setup, solution, coefficients, gauss_grid, gauss)
+    warnings = kink_warnings(model, setup, solution)
+    return setup.result("regression", coefficients, wall, estimate, samples=count, seed=seed,
+                        nodes=setup.n_nodes, extra={"oversampling": oversampling},
+                        warnings=warnings)
+
+
+def regression_estimate(setup, solution, coefficients, gauss_grid, gauss):
+    """Regression's error estimate: against the quadrature moments of the Gauss nodes
+    it checked (when that check solved the model), else the jackknife."""
+    if gauss.values is not None:
+        return reference_estimate(coefficients, setup.basis, gauss_grid.weights, gauss.values)
+    return jackknife_estimate(setup.design, setup.projector, setup.basis, coefficients,
+                              solution.values)

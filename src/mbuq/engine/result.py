@@ -10,7 +10,12 @@ from ..errors import MissingDependencyError
 from ..pce import PolynomialChaos
 from .plotting import plot_result
 
-__all__ = ["QuantityResult", "PropagationResult", "json_lists"]
+__all__ = ["QuantityResult", "PropagationResult", "ErrorEstimate", "json_lists",
+           "RELATIVE_FLAG", "relative_error_estimate"]
+
+#: An error estimate above this fraction of the quantity's scale is flagged (the table's
+#: ``!``; see :func:`relative_error_estimate`).
+RELATIVE_FLAG = 1e-3
 
 
 def json_lists(a):
@@ -21,6 +26,47 @@ def json_lists(a):
     if a.ndim == 0:
         return float(a) if np.isfinite(a) else None
     return np.where(np.isfinite(a), a, None).tolist()
+
+
+@dataclass(eq=False)
+class ErrorEstimate:
+    """Estimated absolute errors of a PCE quantity's mean and std (same units, same
+    shape as ``mean``/``std``: ``()`` or ``(n_t,)``); see :mod:`mbuq.engine.error_estimate`.
+    """
+
+    mean: np.ndarray
+    std: np.ndarray
+
+    def to_dict(self) -> dict:
+        return {"mean": json_lists(self.mean), "std": json_lists(self.std)}
+
+
+def relative_error_estimate(q) -> tuple:
+    """``(mean, std)``: a quantity's estimated errors relative to its scale, each the
+    largest over time (None without an estimate).
+
+    The scale of the mean is ``max_t |mean|``, floored by ``max_t std`` (a quantity whose
+    mean crosses or sits at zero is measured against its spread); the scale of the std is
+    ``max_t std``, floored by ``1e-9 max_t |mean|`` (a deterministic quantity, std 0, is
+    not flagged for an estimate at rounding level). Over a motion the scales are those of
+    the whole motion, as in the studies' errors.
+    """
+    estimate = getattr(q, "error_estimate", None)
+    if estimate is None:
+        return None
+    mean, std = np.atleast_1d(q.mean), np.atleast_1d(q.std)
+    size_mean = float(np.nanmax(np.abs(mean), initial=0.0))
+    size_std = float(np.nanmax(std, initial=0.0))
+    mean_scale = max(size_mean, size_std)
+    std_scale = max(size_std, 1e-9 * size_mean)
+
+    def ratio(error, scale):
+        error = float(np.nanmax(np.atleast_1d(error), initial=0.0))
+        if scale > 0:
+            return error / scale
+        return 0.0 if error == 0 else np.inf
+
+    return ratio(estimate.mean, mean_scale), ratio(estimate.std, std_scale)
 
 
 @dataclass(eq=False)
@@ -39,6 +85,9 @@ class QuantityResult:
         Sobol indices by random-variable name (PCE methods only).
     stderr_mean, stderr_std : ndarray or None
         Monte Carlo standard errors of mean and std (Monte Carlo only).
+    error_estimate : ErrorEstimate or None
+        PCE methods: a-posteriori estimates of the absolute errors of ``mean`` and
+        ``std``, per time step (:mod:`mbuq.engine.error_estimate`).
     """
 
     mean: np.ndarray
@@ -48,9 +97,12 @@ class QuantityResult:
     sobol_total: dict | None = None
     stderr_mean: np.ndarray | None = None
     stderr_std: np.ndarray | None = None
+    error_estimate: ErrorEstimate | None = None
 
     def to_dict(self) -> dict:
         out = {"mean": json_lists(self.mean), "std": json_lists(self.std)}
+        if self.error_estimate is not None:
+            out["error_estimate"] = self.error_estimate.to_dict()
         if self.coefficients is not None:
             # Over a motion: one list of coefficients per time step.
             c = np.asarray(self.coefficients)
@@ -103,7 +155,9 @@ class PropagationResult:
         Failed samples, and how many of them were dropped (Monte Carlo).
     basis : mbuq.pce.Basis or None
     extra : dict
-        Method-specific information (iterations, grid size, ...), JSON-ready.
+        Method-specific information (iterations, grid size, ...), JSON-ready;
+        ``extra["omitted"]`` (``{level: [names]}``), where present, names the
+        quantities that a level does not report, left out of ``results``.
     """
 
     problem: str
@@ -122,6 +176,14 @@ class PropagationResult:
     dropped: int = 0
     basis: object = None
     extra: dict = field(default_factory=dict)
+    warnings: tuple = ()
+
+    def __post_init__(self):
+        # A model names, in its settings (here extra["omitted"]), quantities that a level
+        # does not report (a kinematic chain: velocity outputs at the acceleration level).
+        for level, names in self.extra.get("omitted", {}).items():
+            for name in names:
+                self.results.get(level, {}).pop(name, None)
 
     def __getitem__(self, key):
         """``result["velocity"]`` (a level: ``{name: QuantityResult}``),
@@ -149,7 +211,8 @@ class PropagationResult:
 
     @property
     def quantities(self) -> tuple:
-        """The quantity names (the same at every level)."""
+        """The quantity names of the first level (a level may omit some:
+        ``extra["omitted"]``)."""
         return tuple(next(iter(self.results.values()), {}))
 
     # -- the expansion ------------------------------------------------------------------
@@ -240,8 +303,8 @@ class PropagationResult:
 
         One row per level, quantity and time point, with columns ``level``,
         ``quantity``, ``time`` (NaN for one configuration), ``mean``, ``std``, and
-        ``stderr_mean`` / ``stderr_std`` (Monte Carlo) or ``sobol_total_<variable>``
-        (PCE methods).
+        ``stderr_mean`` / ``stderr_std`` (Monte Carlo) or ``error_estimate_mean``,
+        ``error_estimate_std`` and ``sobol_total_<variable>`` (PCE methods).
         """
         try:
             import pandas as pd
@@ -259,6 +322,9 @@ class PropagationResult:
                 columns = {"mean": q.mean, "std": q.std}
                 if q.stderr_mean is not None:
                     columns.update(stderr_mean=q.stderr_mean, stderr_std=q.stderr_std)
+                if q.error_estimate is not None:
+                    columns.update(error_estimate_mean=q.error_estimate.mean,
+                                   error_estimate_std=q.error_estimate.std)
                 for variable, index in (q.sobol_total or {}).items():
                     columns[f"sobol_total_{variable}"] = index
                 columns = {k: np.broadcast_to(np.asarray(v, dtype=float), times.shape)
@@ -305,6 +371,8 @@ class PropagationResult:
             out["dropped"] = self.dropped
         if self.extra:
             out["extra"] = self.extra
+        if self.warnings:
+            out["warnings"] = list(self.warnings)
         out["results"] = {
             level: {name: q.to_dict() for name, q in quantities.items()}
             for level, quantities in self.results.items()

@@ -13,8 +13,10 @@ from ..errors import OptionError
 from ..pce import Basis, PolynomialChaos
 from ..pce.projection import projection_operator
 from ..pce.quadrature import Grid, product_grid, smolyak_grid, tensor_grid
-from .failures import describe_failures, error_class, first_failures
+from ..status import Status
+from .failures import describe_failures, describe_regions, error_class, first_failures
 from .model import Model, Solution
+from .probes import Probes, sweep_regions
 from .result import PropagationResult, QuantityResult
 
 __all__ = ["SpectralSetup", "default_grid", "quadrature_grid", "basis_of"]
@@ -95,23 +97,43 @@ class SpectralSetup:
     def solve_nodes(self, screen: bool = False) -> Solution:
         """The model solved (or screened) at the nodes, after checking the support.
 
-        The solve also covers the corners of the support of the bounded random
-        variables, so a mechanism that cannot assemble near the edge of the support
-        is reported even when every interior node assembles.
+        The check also covers the corners of the support of the bounded random
+        variables and probes of the support itself (:mod:`mbuq.engine.probes`:
+        per-variable sweeps and a space-filling set, statuses only), so a mechanism that
+        cannot assemble near the edge of the support, or in a gap between the nodes, is
+        reported even when every node assembles. A model whose :meth:`Model.screen` is
+        its solve gets one call on everything; one with a cheaper screen is screened
+        everywhere first and solved (``screen=False``) at the nodes and corners only.
 
         Raises
         ------
         AssemblyError, SingularConfigurationError, ConvergenceError, NonPhysicalParameterError
-            When the model fails at a node or a corner, naming the values.
+            When the model fails at a node, a corner or a probe, naming the values (for
+            a sweep: the intervals of the variable where it fails).
         """
         corners = self._corners()
-        points = self.points if corners is None else np.hstack([self.points, corners])
-        solve = self.model.screen if screen else self.model.solve
-        solution = solve(points)
-        failed = np.flatnonzero(solution.failed)
+        probes = Probes.of(self.basis.distributions, self.grid.nodes)
+        checked = [self.points] + ([] if corners is None else [corners])
+        n_checked = sum(block.shape[1] for block in checked)
+        points = np.hstack(checked + [probes.points])
+        model = self.model
+        if screen or type(model).screen is Model.screen:
+            # One call on nodes, corners and probes together (a model without a screen of
+            # its own screens by solving).
+            solution = (model.screen if screen else model.solve)(points)
+            status = solution.status
+        else:
+            # A model with a screen of its own (a closed loop: the mass matrix along the
+            # motion) screens everything first, so that a refusal costs no solve, then
+            # solves the nodes and corners only.
+            status = model.screen(points).status
+            if np.all(status == Status.OK):
+                solution = model.solve(points[:, :n_checked])
+                status = np.hstack([solution.status, status[:, n_checked:]])
+        failed = np.flatnonzero(np.any(status != Status.OK, axis=0))
         if failed.size:
-            self._refuse(points, solution, failed, 0 if corners is None else corners.shape[1])
-        if corners is None:
+            self._refuse(points, status, failed, n_checked - self.n_nodes, probes)
+        if solution.status.shape[1] == self.n_nodes:
             return solution
         return _take(solution, self.n_nodes)
 
@@ -126,19 +148,49 @@ class SpectralSetup:
             return None
         return np.array(list(product(*bounds)), dtype=float).T
 
-    def _refuse(self, points, solution, failed, n_corners):
+    def _refuse(self, points, status, failed, n_corners, probes):
+        """Raise the error of where the model fails: counts per kind of point (nodes,
+        corners, sweeps, space-filling set), the bisected intervals of the failing sweeps,
+        then the other failing points; its class is that of the first failure listed."""
         model = self.model
         points_name = "design points" if self.grid.kind == "random" else "quadrature nodes"
-        at_nodes = int(np.count_nonzero(failed < self.n_nodes))
-        where = f"{at_nodes} of the {self.n_nodes} {points_name}" + (
-            f" and {failed.size - at_nodes} of the {n_corners} corners of the support"
+        n_nodes = self.n_nodes
+        start = n_nodes + n_corners  # the first probe column
+        sweep = probes.variable >= 0
+        counts = {"nodes": int(np.count_nonzero(failed < n_nodes)),
+                  "corners": int(np.count_nonzero((failed >= n_nodes) & (failed < start)))}
+        probe_failed = np.zeros(probes.n_probes, dtype=bool)
+        probe_failed[failed[failed >= start] - start] = True
+        where = f"{counts['nodes']} of the {n_nodes} {points_name}" + (
+            f" and {counts['corners']} of the {n_corners} corners of the support"
             if n_corners else "")
-        _, codes = first_failures(solution.status, failed[:1])
+        if probes.n_probes:
+            where += (f", {np.count_nonzero(probe_failed & sweep)} of the "
+                      f"{probes.n_sweep} points of per-variable sweeps and "
+                      f"{np.count_nonzero(probe_failed & ~sweep)} of the "
+                      f"{probes.n_probes - probes.n_sweep} points of a space-filling set "
+                      "of the support")
+        probe_status = status[:, start:]
+        regions = sweep_regions(
+            probes, probe_failed, probe_status,
+            lambda x: np.any(model.screen(x).status != Status.OK, axis=0))
+        lines = [describe_regions(model, probes, regions, probe_status, points_name)] \
+            if regions else []
+        # Points not already covered by a sweep's interval: nodes, corners, space-filling
+        # points (minus those on a swept axis inside a reported interval).
+        covered = np.zeros(points.shape[1], dtype=bool)
+        covered[start:] = sweep
+        covered |= _inside(points, probes, regions)
+        others = failed[~covered[failed]]
+        if others.size:
+            lines.append(describe_failures(model, points, status, others))
+        # The error is that of the first failure listed: a sweep's interval, else a point.
+        first = start + regions[0].sample if regions else others[0]
+        _, codes = first_failures(status, np.array([first]))
         message = (
             f"problem {model.name!r}: the deterministic solve fails at {where}; a polynomial "
             "chaos expansion needs the model to work everywhere in the support of "
-            f"{list(model.random_variables)}:\n"
-            + describe_failures(model, points, solution.status, failed))
+            f"{list(model.random_variables)}:\n" + "\n".join(lines))
         raise error_class(codes[0])(message)
 
     # -- projection -----------------------------------------------------------------------
@@ -156,8 +208,13 @@ class SpectralSetup:
                 for level, values in solution.values.items()}
 
     def result(self, method: str, coefficients: dict, wall_time_s: float,
-               **fields) -> PropagationResult:
-        """A :class:`PropagationResult` from ``{level: (n_terms, n_t, n_quantities)}``."""
+               estimate=None, **fields) -> PropagationResult:
+        """A :class:`PropagationResult` from ``{level: (n_terms, n_t, n_quantities)}``.
+
+        ``estimate`` (a :class:`~mbuq.engine.error_estimate.Estimate`, arrays
+        ``(n_t, n_quantities)`` per level) becomes each quantity's ``error_estimate``
+        and its ``info`` the result's ``extra["error_estimate"]``.
+        """
         model = self.model
         names = model.random_variables
         timed = model.times is not None
@@ -173,14 +230,31 @@ class SpectralSetup:
                 name: QuantityResult(
                     mean=mean[..., j], std=std[..., j], coefficients=c[..., j],
                     sobol_first={v: first[i][..., j] for i, v in enumerate(names)},
-                    sobol_total={v: total[i][..., j] for i, v in enumerate(names)})
+                    sobol_total={v: total[i][..., j] for i, v in enumerate(names)},
+                    error_estimate=None if estimate is None else
+                    estimate.quantity(level, j, timed))
                 for j, name in enumerate(model.quantities)}
         extra = {**model.settings(), **fields.pop("extra", {})}
+        if estimate is not None:
+            extra["error_estimate"] = dict(estimate.info)
         return PropagationResult(
             problem=model.name, method=method, order=self.basis.order,
             terms=self.basis.n_terms, wall_time_s=wall_time_s, results=results,
             random_variables=tuple(names), time=model.times, basis=self.basis,
             extra=extra, **fields)
+
+
+def _inside(points: np.ndarray, probes: Probes, regions: list) -> np.ndarray:
+    """Which columns of ``points`` lie on a swept axis (the other variables at their
+    means) inside one of the failing ``regions`` of that sweep."""
+    inside = np.zeros(points.shape[1], dtype=bool)
+    for region in regions:
+        j = region.variable
+        others = np.delete(np.arange(points.shape[0]), j)
+        on_axis = np.all(np.isclose(points[others], probes.center[others, None], rtol=1e-12,
+                                    atol=0.0), axis=0)
+        inside |= on_axis & (points[j] >= region.low) & (points[j] <= region.high)
+    return inside
 
 
 def _take(solution: Solution, n: int) -> Solution:

@@ -8,6 +8,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..engine.result import RELATIVE_FLAG, relative_error_estimate
+
 __all__ = ["format_result"]
 
 
@@ -63,16 +65,28 @@ def _top_sobol(q) -> str:
     return f"{best_name} {best:.3f}"
 
 
+def _relative(value: float) -> str:
+    """An estimated relative error, ``!`` after it when above :data:`RELATIVE_FLAG`."""
+    if not np.isfinite(value):
+        return "unknown !"
+    return f"{value:.1e}" + (" !" if value > RELATIVE_FLAG else "  ")
+
+
 def format_result(result) -> str:
     """A table per level: quantity, mean, std, and the MC standard errors or the
-    largest Sobol total index (PCE methods)."""
+    largest Sobol total index and the estimated relative errors of mean and std (PCE
+    methods; ``!`` above 1e-3), then the result's warnings."""
     lines = _header(result)
     mc = result.method == "monte-carlo"
     timed = result.time is not None
+    estimated = any(getattr(q, "error_estimate", None) is not None
+                    for qs in result.results.values() for q in qs.values())
     columns = ["mean", "std"]
     if timed:
         columns.append("max std")
     columns += ["stderr(mean)", "stderr(std)"] if mc else ["top Sobol total"]
+    if estimated:
+        columns += ["est.err(mean)", "est.err(std)"]
     width = 16
     name_width = max([len(level) for level in result.results]
                      + [len(n) + 2 for qs in result.results.values() for n in qs])
@@ -89,5 +103,27 @@ def format_result(result) -> str:
                         _number(np.atleast_1d(q.stderr_std)[-1])]
             else:
                 row.append(_top_sobol(q))
+            if estimated:
+                relative = relative_error_estimate(q)
+                row += ["-", "-"] if relative is None else [_relative(r) for r in relative]
             lines.append(f"  {name:<{name_width - 2}}" + "".join(f"{c:>{width}}" for c in row))
+    if estimated:
+        lines.append("")
+        lines.append(f"est.err: a-posteriori error estimate ({_estimator(result)}), the largest "
+                     "over time, relative to max|mean| (floored by max std) and to max std; "
+                     f"! above {RELATIVE_FLAG:g}: not converged to that accuracy, raise the "
+                     "order")
+    for warning in getattr(result, "warnings", ()):
+        lines.append(f"warning: {warning}")
     return "\n".join(lines)
+
+
+def _estimator(result) -> str:
+    info = result.extra.get("error_estimate", {})
+    what = info.get("estimator", "?")
+    if "time_s" in info:
+        what += f", {info['time_s']:.2g} s"
+        if info.get("solves"):
+            what += f" and {info['solves']} extra solves"
+        what += " besides the propagation"
+    return what
