@@ -189,8 +189,8 @@ def test_guess_may_depend_on_parameters():
          "may not depend on coordinates"),
         ('value = "60 deg"', 'value = "60 deg + t"', "only defined when the file has a [motion]"),
         # count mismatch / structure
-        ('theta3 = { guess = "65 deg" }', 'theta3 = { driven = true, value = 1.0 }',
-         "2 constraint(s) ['loop_x', 'loop_y'] but 1 dependent coordinate(s) ['theta2']"),
+        # (more constraints than dependent coordinates are redundant ones: allowed, and
+        # checked by their residual; tests/test_redundant_constraints.py)
         ('theta1 = { driven = true, value = "60 deg", velocity = 3.0, acceleration = -2.0 }',
          'theta1 = { guess = 1.0 }', "2 constraint(s)"),
         # invalid distribution parameters

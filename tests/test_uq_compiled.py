@@ -116,7 +116,7 @@ def test_backend_selection_and_errors(monkeypatch):
 def test_auto_falls_back_when_a_kernel_cannot_be_generated(monkeypatch):
     from mbuq.compiled import backend as compiled_backend
 
-    def refuse(problem):
+    def refuse(problem, steps=None):
         raise BackendError("cannot generate a compiled kernel (test)")
 
     monkeypatch.setattr(compiled_backend, "kernel_for", refuse)

@@ -27,6 +27,10 @@ class Status(enum.IntEnum):
     NON_PHYSICAL
         The parameters describe no physical system: the mass matrix is not
         positive definite along the motion (e.g. a normal mass gone negative).
+    BRANCH_LOST
+        Continuation along the motion could not follow the assembly branch: even at
+        the smallest internal step the solution jumped (a branch change or a winding)
+        or Newton–Raphson did not contract.
     """
 
     OK = 0
@@ -35,6 +39,7 @@ class Status(enum.IntEnum):
     SINGULAR = 3
     INVALID_INPUT = 4
     NON_PHYSICAL = 5
+    BRANCH_LOST = 6
 
     @property
     def reason(self) -> str:
@@ -45,7 +50,10 @@ _REASONS = {
     Status.OK: "ok",
     Status.NO_CONVERGENCE: "Newton-Raphson did not converge within the iteration budget",
     Status.NO_ASSEMBLY: "the mechanism cannot be assembled (no real solution found)",
-    Status.SINGULAR: "singular configuration (Phi_u is singular)",
+    Status.SINGULAR: "singular configuration (Phi_u is singular, or det Phi_u changes sign "
+                     "along the motion: a singular passage)",
     Status.INVALID_INPUT: "parameters, driven values or guess are not finite",
     Status.NON_PHYSICAL: "the mass matrix is not positive definite (unphysical parameters)",
+    Status.BRANCH_LOST: "continuation lost the assembly branch (the solution jumped between "
+                        "internal steps: a branch change or a winding)",
 }

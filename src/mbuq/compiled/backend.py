@@ -16,6 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..kinematics.continuation import WATCH
 from ..kinematics.linalg import SINGULAR_TOL
 from ..kinematics.solver import MAX_ITER, TOL
 from ..moments import RunningMoments
@@ -47,27 +48,34 @@ class CompiledKernel:
     Parameters
     ----------
     problem : mbuq.model.Problem
+    steps : tuple (internal, output), optional
+        The continuation's internal grid over the motion and the index of each output
+        time in it (:func:`mbuq.kinematics.solver.motion_grid`); default: the output
+        times alone. The kernel solves every internal step and reports the outputs.
 
     Attributes
     ----------
     code : mbuq.compiled.codegen.KernelCode
     n_t : int
-        Time steps (1 for one configuration).
+        Output time steps (1 for one configuration).
     n_values : int
         Accumulated values per sample: 3 levels x quantities x time steps.
     """
 
-    def __init__(self, problem):
+    def __init__(self, problem, steps=None):
         from . import runtime
 
         self._runtime = runtime
         self.code = generate(problem)
         self.module = load(self.code)
-        times = problem.time
-        self.times = np.ascontiguousarray(np.zeros(1) if times is None else times, dtype=float)
-        self.n_t = self.times.size
+        times = np.zeros(1) if problem.time is None else np.asarray(problem.time, dtype=float)
+        internal, output = (times, np.arange(times.size)) if steps is None else steps
+        self.times = np.ascontiguousarray(internal, dtype=float)
+        self.outputs = np.full(self.times.size, -1, dtype=np.int64)
+        self.outputs[np.asarray(output)] = np.arange(len(output))
+        self.n_t = len(output)
         self.n_values = 3 * self.code.n_quantities * self.n_t
-        self.tab = np.zeros((self.n_t, max(1, self.code.n_table)))
+        self.tab = np.zeros((self.times.size, max(1, self.code.n_table)))
         self.module.time_table(self.times, self.tab)
         self._empty_grid = np.zeros((self.code.n_random, 1))
         self._empty_x = np.zeros((self.code.n_random, 0))
@@ -110,9 +118,9 @@ class CompiledKernel:
         if state.hard.size < size:
             state.hard = np.zeros(size, dtype=np.int64)
         n_hard = self.module.run(
-            x, values, strides, grid_mode, int(start), int(size), self.times, self.tab,
-            TOL, MAX_ITER, SINGULAR_TOL, ROTATION_MAX, state.shift, state.sums, state.counts,
-            state.mom, state.vals, state.hard)
+            x, values, strides, grid_mode, int(start), int(size), self.times, self.outputs,
+            self.n_t, self.tab, TOL, MAX_ITER, SINGULAR_TOL, ROTATION_MAX, WATCH, state.shift,
+            state.sums, state.counts, state.mom, state.vals, state.hard)
         return state.hard[:n_hard].copy()
 
     def moments(self, state: KernelState) -> dict:
@@ -130,11 +138,12 @@ class CompiledKernel:
         return out
 
 
-def kernel_for(problem) -> CompiledKernel:
-    """The compiled kernel of ``problem``, generated and compiled once per problem object."""
+def kernel_for(problem, steps=None) -> CompiledKernel:
+    """The compiled kernel of ``problem`` over the internal grid ``steps``, generated and
+    compiled once per problem object (a problem's grid is always the same)."""
     with _LOCK:
         kernel = _KERNELS.get(problem)
         if kernel is None:
-            kernel = CompiledKernel(problem)
+            kernel = CompiledKernel(problem, steps)
             _KERNELS[problem] = kernel
         return kernel

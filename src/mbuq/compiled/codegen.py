@@ -47,6 +47,7 @@ import sympy
 from sympy.printing.pycode import PythonCodePrinter
 
 from ..errors import BackendError
+from ..kinematics.continuation import CORRECTION_RATIO, MOVE_STEP
 from ..model.quantities import QuantitySet
 from ..model.staged import Hoister
 
@@ -56,7 +57,7 @@ __all__ = ["KernelCode", "generate", "ROTATION_MAX", "CODEGEN_VERSION"]
 #: or warm-start jump evaluates ``sin``/``cos`` afresh.
 ROTATION_MAX = 0.1
 #: Part of every kernel's digest: bump when the generated code's shape changes.
-CODEGEN_VERSION = "1"
+CODEGEN_VERSION = "2"
 
 
 class _Printer(PythonCodePrinter):
@@ -147,8 +148,8 @@ def generate(problem) -> KernelCode:
     Raises
     ------
     BackendError
-        When an expression cannot be printed for numba, or the constraints are not
-        square in the dependent coordinates.
+        When an expression cannot be printed for numba, the constraints are not
+        square in the dependent coordinates, or some output uses coordinate velocities.
     """
     try:
         return _generate(problem)
@@ -168,6 +169,10 @@ def _generate(problem) -> KernelCode:
     if sm.phi.rows != k:
         raise BackendError(f"problem {problem.name!r}: {sm.phi.rows} constraints for {k} "
                            "dependent coordinates; the compiled kernel needs a square system")
+    if sm.velocity_outputs:
+        raise BackendError(f"problem {problem.name!r}: outputs "
+                           f"{list(sm.velocity_output_names)} use coordinate velocities, which "
+                           "the compiled kernel does not support; use backend='numpy'")
     X, U, UD, UDD = (_symbols(p, c) for p, c in (("g_x", n_random), ("g_u", k),
                                                  ("g_ud", k), ("g_udd", k)))
     T = sympy.Symbol("g_t", real=True)
@@ -209,7 +214,9 @@ def _generate(problem) -> KernelCode:
     n_q = len(index) + n_o
 
     newton = phi + phi_u
-    solution = list(phi_u) + b_vel + report[0]
+    # Φ_v beside Φ_u for the conditioning check of continuation (explicit for k <= 2).
+    watched = [phi_v[i][c] for i in range(k) for c in range(r)] if timed and k <= 2 else []
+    solution = list(phi_u) + b_vel + report[0] + watched
     rates = b_acc + report[1]
     final = list(report[2])
 
@@ -247,6 +254,7 @@ def _generate(problem) -> KernelCode:
     solution = solution + hoist_rates.expressions
     solution_targets = ([f"s_a{i}_{j}" for i in range(k) for j in range(k)]
                         + [f"s_b{i}" for i in range(k)] + [f"v_p{j}" for j in range(n_q)]
+                        + [f"s_v{i}_{c}" for i in range(k) for c in range(r) if watched]
                         + [str(s) for s in hoist_rates.symbols])
     hoist_position = _Named(U + S + C, "g_c")
     newton = [hoist_position(e) for e in newton]
@@ -290,7 +298,8 @@ def _generate(problem) -> KernelCode:
         "final": _Stage(printer, "w_f").lines([f"v_a{j}" for j in range(n_q)], final),
     }
     source = _assemble(problem, stages, table_names, k, n_random, n_q, timed,
-                       coefficient_code, "g_t" in "\n".join(stages["sample"]))
+                       coefficient_code, "g_t" in "\n".join(stages["sample"]),
+                       r if watched else 0)
     runtime = (Path(__file__).parent / "runtime.py").read_bytes()
     digest = hashlib.sha256(source.encode() + runtime + CODEGEN_VERSION.encode()).hexdigest()
     return KernelCode(source=source, digest=digest, n_random=n_random, k=k, n_quantities=n_q,
@@ -343,8 +352,34 @@ def _solve_lines(k: int, a: str, b: str, x: str, negate: bool, factor: bool = Tr
     return lines + [f"{x}{i} = wb[{i}]" for i in range(k)]
 
 
+def _watch_lines(k: int, r: int) -> list:
+    """The continuation checks after the solution stage (k <= 2): the sign of det Φ_u
+    must not change, and the scaled conditioning σ_min(Φ_u)/σ_max(Φ_q) must stay above
+    the watch level (below it the numpy path searches for a singular passage)."""
+    a = [[f"s_a{i}_{j}" for j in range(k)] for i in range(k)]
+    rows = [a[i] + [f"s_v{i}_{c}" for c in range(r)] for i in range(k)]
+
+    def dot(x, y):
+        return " + ".join(f"{p} * {q}" for p, q in zip(x, y))
+
+    if k == 1:
+        lines = [f"det = {a[0][0]}", f"cond = abs(det) / math.sqrt({dot(rows[0], rows[0])})"]
+    else:
+        lines = [f"det = {a[0][0]} * {a[1][1]} - {a[0][1]} * {a[1][0]}",
+                 f"tot = {dot(a[0] + a[1], a[0] + a[1])}",
+                 "root = math.sqrt(max(tot * tot - 4.0 * det * det, 0.0))",
+                 "smin2 = 2.0 * det * det / (tot + root)",
+                 f"h00 = {dot(rows[0], rows[0])}", f"h11 = {dot(rows[1], rows[1])}",
+                 f"h01 = {dot(rows[0], rows[1])}",
+                 "lmax = 0.5 * (h00 + h11) + math.sqrt(0.25 * (h00 - h11) ** 2 + h01 * h01)",
+                 "cond = math.sqrt(smin2 / lmax)"]
+    return lines + ["if not (cond >= watch):", "    ok = False", "    break",
+                    "if j > 0 and not (det * g_det > 0.0):", "    ok = False", "    break",
+                    "g_det = det"]
+
+
 def _assemble(problem, stages, table_names, k, n_random, n_q, timed, coefficient_code,
-              sample_uses_t) -> str:
+              sample_uses_t, watched) -> str:
     tracked = len(coefficient_code)
     head = [
         # No text of the problem (its name, file name or expressions) is written here: the
@@ -366,8 +401,8 @@ def _assemble(problem, stages, table_names, k, n_random, n_q, timed, coefficient
 
     load_table = [f"{name} = tab[j, {m}]" for m, name in enumerate(table_names)]
     body = ["@njit(**_JIT)",
-            "def run(X, G, strides, grid, start, size, times, tab, tol, max_iter, singular_tol,",
-            "        rotation_max, shift, sums, counts, mom, vals, hard):",
+            "def run(X, G, strides, grid, start, size, times, outputs, n_out, tab, tol, max_iter,",
+            "        singular_tol, rotation_max, watch, shift, sums, counts, mom, vals, hard):",
             '    """Solve samples ``start .. start + size`` and accumulate their moments;',
             "    returns how many were flagged (their offsets in ``hard``).\"\"\"",
             "    singular_tol2 = singular_tol * singular_tol", "    n_t = times.shape[0]",
@@ -395,6 +430,7 @@ def _assemble(problem, stages, table_names, k, n_random, n_q, timed, coefficient
     body += ["        ok = True"]
     if timed and k:  # defined before the predictor first reads them
         body += _indent([f"g_ud{i} = g_udd{i} = 0.0" for i in range(k)], 2)
+        body += _indent([f"o{i} = p{i} = 0.0" for i in range(k)] + ["g_det = 0.0"], 2)
     body += ["        for j in range(n_t):"]
     inner = []
     if timed:
@@ -415,7 +451,7 @@ def _assemble(problem, stages, table_names, k, n_random, n_q, timed, coefficient
     start_guess += [f"g_C{m} = x_c{m}" for m in range(tracked)]
     if timed and k:
         inner += ["if j == 0:"] + _indent(start_guess, 1) + ["else:"]
-        predictor = ["dt = times[j] - times[j - 1]"]
+        predictor = ["dt = times[j] - times[j - 1]"] + [f"o{i} = g_u{i}" for i in range(k)]
         predictor += [f"p{i} = g_u{i} + g_ud{i} * dt + 0.5 * g_udd{i} * dt**2" for i in range(k)]
         finite = " and ".join(f"math.isfinite(p{i})" for i in range(k))
         predictor += [f"if {finite}:"] + _indent([f"g_u{i} = p{i}" for i in range(k)], 1)
@@ -440,7 +476,19 @@ def _assemble(problem, stages, table_names, k, n_random, n_q, timed, coefficient
         newton += [f"if {step} <= tol * max(1.0, {size}):", "    converged = True", "    break"]
         inner += ["converged = False", "for it in range(max_iter):"] + _indent(newton, 1)
         inner += ["if not converged:", "    ok = False", "    break"]
+        if timed:
+            # Continuation's trust test (mbuq.kinematics.continuation.trusted): a step whose
+            # correction is large against the step, or that moves far, goes to the numpy
+            # path, which halves it.
+            moved = "max(" + ", ".join(f"abs(g_u{i} - o{i})" for i in range(k)) + ", 0.0)"
+            corrected = "max(" + ", ".join(f"abs(g_u{i} - p{i})" for i in range(k)) + ", 0.0)"
+            inner += ["if j > 0:", f"    moved = {moved}", f"    corrected = {corrected}",
+                      f"    if not (corrected <= {CORRECTION_RATIO!r} * moved + 1e3 * tol * "
+                      f"max(1.0, {size}) and moved <= {MOVE_STEP!r}):",
+                      "        ok = False", "        break"]
     inner += stages["solution"]
+    if watched:
+        inner += _watch_lines(k, watched)
     if k:
         inner += ["bad = False"] + _solve_lines(k, "s_a", "s_b", "g_ud", negate=False)
         inner += ["if bad:", "    ok = False", "    break"]
@@ -448,10 +496,13 @@ def _assemble(problem, stages, table_names, k, n_random, n_q, timed, coefficient
     if k:
         inner += _solve_lines(k, "s_a", "r_b", "g_udd", negate=False, factor=False)
     inner += stages["final"]
+    stores = []
     for level, name in enumerate(("v_p", "v_v", "v_a")):
         for j in range(n_q):
-            at = f"{level * n_q + j} * n_t + j" if timed else f"{level * n_q + j}"
-            inner.append(f"vals[{at}] = {name}{j}")
+            at = f"{level * n_q + j} * n_out + slot" if timed else f"{level * n_q + j}"
+            stores.append(f"vals[{at}] = {name}{j}")
+    # Internal steps of the continuation are solved but not reported.
+    inner += (["slot = outputs[j]", "if slot >= 0:"] + _indent(stores, 1)) if timed else stores
     body += _indent(inner, 3)
     body += ["        if ok:", "            ok = accumulate(vals, shift, sums, counts, mom)",
              "        if not ok:", "            hard[n_hard] = i", "            n_hard += 1",

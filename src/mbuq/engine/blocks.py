@@ -263,10 +263,13 @@ class BlockJob:
             else:
                 x = np.array(design.draw(generators, end - begin))
                 hard = kernel.run(state, x=x)
-            if hard.size:
-                # The numpy path decides these: its general solver classifies failures.
-                x_hard = np.array(design.at(begin + hard)) if design.grid else x[:, hard]
-                n_resolved += hard.size
+            # The numpy path decides these (its general solver classifies failures and
+            # continues where the kernel's steps were not trusted), a batch at a time.
+            batch = self.model.batch_size()
+            for first in range(0, hard.size, batch):
+                some = hard[first:first + batch]
+                x_hard = np.array(design.at(begin + some)) if design.grid else x[:, some]
+                n_resolved += some.size
                 error = _merge(resolved, counts, self._moments(x_hard, end))
                 if error is not None:
                     return BlockResult(block.index, block.size, None, counts, error, n_resolved)

@@ -27,15 +27,26 @@ from functools import cached_property
 
 import numpy as np
 
+from .continuation import (
+    SINGULAR_PASSAGE,
+    StepState,
+    advance_rows,
+    conditioning_sign,
+    minimum_conditioning,
+    passes_near_singular,
+    trusted,
+)
 from .linalg import SINGULAR_TOL, solve_stacked
 from .result import KinematicsResult, Status
 from .solver import (
     ASSEMBLY_TOL,
     MAX_ITER,
     TOL,
+    MotionStepper,
+    motion_grid,
     output_levels,
     resolve_times,
-    solve_instant,
+    solve,
 )
 
 __all__ = ["solve_batch", "BatchSolver"]
@@ -163,7 +174,7 @@ class BatchSolver:
     def staged(self):
         return self.problem.kernels.staged
 
-    def solve_columns(self, columns, size: int, times=None):
+    def solve_columns(self, columns, size: int, times=None, steps=None, restart: bool = True):
         """Solve a batch given as parameter columns.
 
         Parameters
@@ -176,6 +187,15 @@ class BatchSolver:
             Batch size.
         times : ndarray or None
             1-D increasing time grid (s); None for one configuration at t = 0.
+        steps : tuple (internal, output), optional
+            The continuation's internal grid and the index of each of ``times`` in it
+            (:func:`~mbuq.kinematics.solver.motion_grid`); default: built from this
+            batch. A model passes one grid for all its batches, so that a sample's
+            result does not depend on the batch it is solved in.
+        restart : bool
+            Whether a sample that failed is solved again at later output times from
+            its last good configuration (to tell how much of the motion solves); a
+            propagation only needs to know that it failed.
 
         Returns
         -------
@@ -186,9 +206,11 @@ class BatchSolver:
             but *component first*: the sample axis is last and contiguous,
             which is the fast layout for reductions over samples.
         """
+        if self.problem.redundant:
+            return self._least_squares(columns, size, times, steps, restart)
         sk, kern = self.staged, self.problem.kernels
         sm = self.problem.symbolic
-        r, n, n_o = sk.r, sk.n, sk.n_o
+        r, n, n_o, k = sk.r, sk.n, sk.n_o, sk.k
         u_idx, v_idx = sm.u_index, sm.v_index
         s = [c if _is_array(c) else float(c) for c in columns]
         times = np.atleast_1d(np.asarray(0.0 if times is None else times, dtype=float))
@@ -198,41 +220,66 @@ class BatchSolver:
         status = np.zeros((n_t, size), dtype=np.int8)
         iterations = np.zeros((n_t, size), dtype=np.int32)
         s_ok = _finite_rows(s, size)
+        march = _March(self, s, size, restart)
+        if steps is None:
+            steps = motion_grid(kern, march.matrix, times) if k else (times, np.arange(n_t))
+        internal, output = steps
+        slots = {int(i): j for j, i in enumerate(output)}
 
-        u0 = [_full(g, size) for g in kern.guess.function(*s)]
-        last_good = [a.copy() for a in u0]
-        for j, t in enumerate(times):
-            if j:
-                dt = t - times[j - 1]
-                prev = [(Q[i, j - 1], QD[i, j - 1], QDD[i, j - 1]) for i in u_idx]
-                predicted = [a + ad * dt + 0.5 * add * dt**2 for a, ad, add in prev]
-                ok_prev = _finite_rows(predicted, size)
-                u0 = [np.where(ok_prev, p, g) for p, g in zip(predicted, last_good)]
-            drive = kern.drive.function(*s, float(t))
+        guess = np.array([_full(g, size) for g in kern.guess.function(*s)]).reshape(k, size)
+        for i, t in enumerate(internal):
+            t = float(t)
+            start = guess if i == 0 else march.start(t - float(internal[i - 1]))
+            drive = kern.drive.function(*s, t)
             v, vd, vdd = drive[:r], drive[r:2 * r], drive[2 * r:]
             base = s + list(v) + list(vd)
             # Samples that go singular or non-finite carry NaN through the kernels (numpy
             # warns on sin(nan) and the like); they are flagged and re-solved by the
-            # general solver below, so the warnings are noise.
+            # general solver, so the warnings are noise.
             with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-                out = self._instant(base, u0, v, vd, vdd, size,
-                                    s_ok & _finite_rows(drive, size) & _finite_rows(u0, size))
-            u, ud, udd, z, zd, zdd, fast_ok, it = out
+                out = self._instant(base, list(start), v, vd, vdd, size,
+                                    s_ok & _finite_rows(drive, size) &
+                                    _finite_rows(list(start), size))
+            u, ud, udd, z, zd, zdd, fast_ok, it, sign, conditioning, contraction = out
+            slot = slots.get(i)
+            fast = march.step(i, internal, start, (u, ud, udd, sign, conditioning),
+                              fast_ok, contraction, slot is not None)
+            if march.late.size:  # a singular passage at or just before the last output
+                last = slots[i - 1]
+                status[last, march.late] = Status.SINGULAR
+                for A in (Q, QD, QDD, Z, ZD, ZDD):
+                    A[:, last, march.late] = np.nan
+            if slot is None:
+                continue
+            j = slot
             # Fill the arrays (driven coordinates broadcast from floats where constant).
-            for col, i in enumerate(u_idx):
-                Q[i, j], QD[i, j], QDD[i, j] = u[col], ud[col], udd[col]
-            for col, i in enumerate(v_idx):
-                Q[i, j], QD[i, j], QDD[i, j] = v[col], vd[col], vdd[col]
+            for col, c in enumerate(u_idx):
+                Q[c, j], QD[c, j], QDD[c, j] = march.U[col], march.UD[col], march.UDD[col]
+            for col, c in enumerate(v_idx):
+                Q[c, j], QD[c, j], QDD[c, j] = v[col], vd[col], vdd[col]
             for o in range(n_o):
                 Z[o, j], ZD[o, j], ZDD[o, j] = z[o], zd[o], zdd[o]
-            iterations[j] = it
-            slow = np.flatnonzero(~fast_ok)
-            if slow.size:
-                self._general(slow, j, t, s, u0, Q, QD, QDD, Z, ZD, ZDD, status, iterations)
-            good = status[j] == Status.OK
-            for col, i in enumerate(u_idx):
-                last_good[col] = np.where(good, Q[i, j], last_good[col])
+            status[j], iterations[j] = march.statuses(), it
+            general = np.flatnonzero(~fast)
+            if general.size:
+                march.fill_general(general, j, Q, QD, QDD, Z, ZD, ZDD, iterations)
+            failed = status[j] != Status.OK
+            Q[:, j, failed], QD[:, j, failed], QDD[:, j, failed] = np.nan, np.nan, np.nan
+            Z[:, j, failed], ZD[:, j, failed], ZDD[:, j, failed] = np.nan, np.nan, np.nan
         return Q, QD, QDD, Z, ZD, ZDD, status, iterations
+
+    def _least_squares(self, columns, size, times, steps, restart):
+        """:meth:`solve_columns` of a problem with redundant constraints: the general
+        solver (least-squares Newton steps) on the whole batch, in the lean layout."""
+        s = [np.broadcast_to(np.asarray(c, dtype=float), (size,)) for c in columns]
+        S = np.column_stack(s) if s else np.zeros((size, 0))
+        time = np.atleast_1d(np.asarray(0.0 if times is None else times, dtype=float))
+        result = solve(self.problem, S, time=time, steps=steps, tol=self.tol,
+                       max_iter=self.max_iter, singular_tol=self.singular_tol,
+                       assembly_tol=self.assembly_tol, restart=restart)
+        arrays = (result.q, result.qd, result.qdd, result.z, result.zd, result.zdd)
+        return (*(np.ascontiguousarray(a.transpose(2, 1, 0)) for a in arrays),
+                np.ascontiguousarray(result.status.T), np.ascontiguousarray(result.iterations.T))
 
     # -- one time step ----------------------------------------------------------
     def _instant(self, base, u0, v, vd, vdd, size, valid):
@@ -240,8 +287,9 @@ class BatchSolver:
         k, n_c, r, n_o = sk.k, sk.n_c, sk.r, sk.n_o
         c = sk.prelude(*base)
         u, fast_ok, it = [a.copy() for a in u0], valid.copy(), 0
+        contraction = np.zeros(size)
         if k:
-            u, fast_ok, it = self._newton(u, c, base, size, fast_ok)
+            u, fast_ok, it, contraction = self._newton(u, c, base, size, fast_ok)
         sol = sk.solution(*u, *c, *base)
         kk, kr = k * k, k * r
         jac_u, jac_v = sol[:kk], sol[kk:kk + kr]
@@ -258,11 +306,16 @@ class BatchSolver:
             udd = system.solve([-g - _dot(jac_v[i * r:(i + 1) * r], vdd)
                                 for i, g in enumerate(gamma)], size)
             fast_ok &= ~system.singular
+        sign, conditioning = _sign_conditioning(jac_u, jac_v, k, r, size)
+        with np.errstate(invalid="ignore"):
+            fast_ok &= conditioning >= self.singular_tol  # the general solver says SINGULAR
         qd, qdd = self._assemble(ud, vd), self._assemble(udd, vdd)
         n = sk.n
         zd = [_dot(jac_psi[o * n:(o + 1) * n], qd) for o in range(n_o)]
         zdd = [_dot(jac_psi[o * n:(o + 1) * n], qdd) + psi_gamma[o] for o in range(n_o)]
-        return u, ud, udd, z, zd, zdd, fast_ok, it
+        if sk.n_w:  # outputs in the velocities: known once u̇ is, from the rates stage
+            sk.velocity_output_levels(z, zd, zdd, rates[n_c + n_o:], qdd)
+        return u, ud, udd, z, zd, zdd, fast_ok, it, sign, conditioning, contraction
 
     def _assemble(self, dependent, driven) -> list:
         """All n coordinates in declaration order from the dependent and driven lists."""
@@ -283,38 +336,224 @@ class BatchSolver:
         few = int(size * STRAGGLER_FRACTION)
         stalled, count = 0, size
         it = 0
+        first, contraction = None, np.zeros(size)
         while it < self.max_iter:
             it += 1
             out = sk.newton(*u, *c, *base)
             du, singular = _newton_step(out[n_c:], out[:n_c], k, size, self.singular_tol)
             u = [a + d for a, d in zip(u, du)]
-            with np.errstate(invalid="ignore"):
-                converged = _max_abs(du) <= self.tol * np.maximum(1.0, _max_abs(u))
+            with np.errstate(invalid="ignore", divide="ignore"):
+                update, scale = _max_abs(du), np.maximum(1.0, _max_abs(u))
+                converged = update <= self.tol * scale
+                if it == 1:
+                    first = update
+                elif it == 2:
+                    # Updates already at the tolerance say nothing about contraction.
+                    contraction = np.where(first > 10 * self.tol * scale, update / first, 0.0)
             odd |= singular & pending
             pending &= ~converged
             previous, count = count, int(np.count_nonzero(pending & ~odd))
             stalled = stalled + 1 if count == previous else 0
             if count <= few or stalled >= STALL_ITERATIONS:
                 break
-        return u, ~(pending | odd), it
+        return u, ~(pending | odd), it, np.broadcast_to(contraction, (size,))
 
-    # -- the exceptions -----------------------------------------------------------
-    def _general(self, rows, j, t, s, u0, Q, QD, QDD, Z, ZD, ZDD, status, iterations):
-        """Re-solve ``rows`` at time step ``j`` with the general solver (same start)."""
-        kern, sm = self.problem.kernels, self.problem.symbolic
-        S = np.column_stack([np.broadcast_to(col, (Q.shape[-1],))[rows] for col in s]) \
-            if s else np.zeros((rows.size, 0))
-        start = np.column_stack([a[rows] for a in u0]) if u0 else np.zeros((rows.size, 0))
-        st, it, q, qd, qdd = solve_instant(
-            kern, S, float(t), start, sm.u_index, sm.v_index, len(sm.q), self.tol,
-            self.max_iter, self.singular_tol, self.assembly_tol)
-        Q[:, j, rows], QD[:, j, rows], QDD[:, j, rows] = q.T, qd.T, qdd.T
-        status[j, rows], iterations[j, rows] = st, it
-        Z[:, j, rows], ZD[:, j, rows], ZDD[:, j, rows] = np.nan, np.nan, np.nan
-        ok = np.flatnonzero(st == Status.OK)
+
+
+class _March:
+    """The continuation of one batch of the lean solver along the internal grid.
+
+    The whole batch steps in lockstep; a sample whose step is not trusted
+    (:func:`~mbuq.kinematics.continuation.trusted`) is continued over that step by
+    the general solver (:class:`~mbuq.kinematics.solver.MotionStepper`, which halves
+    it as needed), from the same trusted state, so statuses and values are those of the
+    general path. State arrays are component first, ``(k, size)``.
+    """
+
+    def __init__(self, solver: BatchSolver, s, size: int, restart: bool = True):
+        self.solver, self.s, self.size = solver, s, size
+        self.restart = restart
+        k = solver.staged.k
+        self.U, self.UD, self.UDD = (np.full((k, size), np.nan) for _ in range(3))
+        self.sign = np.zeros(size, dtype=np.int8)
+        self.conditioning = np.full(size, np.nan)
+        self.before = np.full(size, np.nan)  # conditioning one internal step back
+        self.alive = np.zeros(size, dtype=bool)
+        self.reported = np.zeros(size, dtype=np.int8)
+        self.fresh = np.zeros(size, dtype=bool)  # failed in the current output interval
+        self.pending = np.zeros(size, dtype=bool)  # a singular passage before the next output
+        self.late = np.zeros(0, dtype=np.int64)  # ... found just after the last output
+        self.last_output = -1  # internal index of the last output written
+        self.last_good = None
+        self.path = None  # U two and one internal steps back
+        self.predicted = None
+
+    @cached_property
+    def matrix(self) -> np.ndarray:
+        """The parameters as a ``(size, m)`` matrix (for the general solver)."""
+        if not self.s:
+            return np.zeros((self.size, 0))
+        return np.column_stack([np.broadcast_to(c, (self.size,)) for c in self.s])
+
+    @cached_property
+    def general(self) -> MotionStepper:
+        solver, sm = self.solver, self.solver.problem.symbolic
+        return MotionStepper(solver.problem.kernels, self.matrix, sm.u_index, sm.v_index,
+                             len(sm.q), solver.tol, solver.max_iter, solver.singular_tol,
+                             solver.assembly_tol)
+
+    def state(self, rows) -> StepState:
+        return StepState(self.U[:, rows].T.copy(), self.UD[:, rows].T.copy(),
+                         self.UDD[:, rows].T.copy(), self.sign[rows].copy())
+
+    def _put(self, rows, u, ud, udd, sign, conditioning):
+        """Store rows-first values ``(len(rows), k)`` of ``rows``."""
+        self.U[:, rows], self.UD[:, rows], self.UDD[:, rows] = u.T, ud.T, udd.T
+        self.sign[rows], self.conditioning[rows] = sign, conditioning
+
+    def start(self, h: float) -> np.ndarray:
+        """The starting iterates ``(k, size)`` of the next step: the Taylor predictor,
+        or for failed samples their last good configuration."""
+        self.predicted = self.U + self.UD * h + 0.5 * self.UDD * (h * h)
+        return np.where(self.alive, self.predicted, self.last_good)
+
+    def step(self, i, internal, start, values, fast_ok, contraction, at_output):
+        """Take internal step ``i``; returns which samples hold the lean path's values."""
+        u, ud, udd, sign, conditioning = values
+        u, ud, udd = (np.array(x).reshape(self.U.shape) for x in (u, ud, udd))
+        t = float(internal[i])
+        if i == 0:
+            fast = fast_ok.copy()
+            self.U, self.UD, self.UDD = u, ud, udd
+            self.sign, self.conditioning = np.array(sign), np.array(conditioning)
+            self.alive = fast.copy()
+            self._restart(np.flatnonzero(~fast), t, start)
+            self.last_good = np.where(self.alive, self.U, start)
+            self.path = [self.U.copy(), self.U.copy()]
+            return fast & self.alive
+        was_alive = self.alive.copy()
+        with np.errstate(invalid="ignore"):
+            trust = fast_ok & trusted(self.U.T, self.predicted.T, u.T, self.sign, sign,
+                                      contraction, self.solver.tol)
+        fast = was_alive & trust
+        slow = np.flatnonzero(was_alive & ~trust)
+        now = self.conditioning.copy()
+        if slow.size:
+            st, end = advance_rows(self.general.step, slow, float(internal[i - 1]), t,
+                                   self.state(slow), self.solver.tol, self.general.instant)
+        keep = np.flatnonzero(fast)
+        self.U[:, keep], self.UD[:, keep], self.UDD[:, keep] = \
+            u[:, keep], ud[:, keep], udd[:, keep]
+        self.sign[keep], self.conditioning[keep] = sign[keep], conditioning[keep]
+        if slow.size:
+            self._put(slow, end.u, end.ud, end.udd, end.sign,
+                      self.general.conditioning[slow])
+            bad = st != Status.OK
+            self.reported[slow[bad]] = st[bad]
+            self.alive[slow[bad]] = False
+            self.fresh[slow[bad]] = True
+        if at_output and self.restart:
+            stale = np.flatnonzero(~was_alive & ~self.fresh)
+            back = stale[fast_ok[stale]]
+            self.U[:, back], self.UD[:, back], self.UDD[:, back] = \
+                u[:, back], ud[:, back], udd[:, back]
+            self.sign[back], self.conditioning[back] = sign[back], conditioning[back]
+            self.alive[back] = True
+            fast[back] = True
+            self._restart(stale[~fast_ok[stale]], t, self.last_good)
+        self.late = np.zeros(0, dtype=np.int64)
+        if i >= 2:
+            rows, where = self._passages(np.flatnonzero(was_alive), now,
+                                         internal, i)
+            late = (where <= float(internal[i - 1])) & (self.last_output == i - 1)
+            self.late, self.pending[rows[~late]] = rows[late], True
+        if at_output:
+            self.last_output = i
+        self.before = now
+        self.path = [self.path[1], self.U.copy()]
+        self.last_good[:, self.alive] = self.U[:, self.alive]
+        return fast & self.alive
+
+    def _restart(self, rows, t, start):
+        """Solve ``rows`` at ``t`` by the general solver from ``start`` ``(k, size)``."""
+        if not rows.size:
+            return
+        st, u, ud, udd, sign, _, c = self.general.instant(rows, t, start[:, rows].T)
+        self._put(rows, u, ud, udd, sign, c)
+        self.reported[rows] = st
+        self.alive[rows] = st == Status.OK
+
+    def _passages(self, rows, now, internal, i):
+        """Mark singular passages around internal time ``i - 1`` (see MotionStepper)."""
+        at = rows[now[rows] <= SINGULAR_PASSAGE]  # singular on the grid itself
+        near = passes_near_singular(self.before[rows], now[rows], self.conditioning[rows])
+        rows = rows[near & ~(now[rows] <= SINGULAR_PASSAGE)]
+        if not rows.size:
+            return at, np.full(at.size, float(internal[i - 1]))
+        times = tuple(float(internal[m]) for m in (i - 2, i - 1, i))
+        path = (self.path[0][:, rows].T, self.path[1][:, rows].T, self.U[:, rows].T)
+        values = (self.before[rows], now[rows], self.conditioning[rows])
+        smallest, where = minimum_conditioning(self.general.probe, rows, times, path, values)
+        singular = smallest <= SINGULAR_PASSAGE
+        return (np.concatenate([at, rows[singular]]),
+                np.concatenate([np.full(at.size, times[1]), where[singular]]))
+
+    def statuses(self) -> np.ndarray:
+        """The statuses at an output time; clears what was reported for it."""
+        status = np.where(self.alive, Status.OK, self.reported).astype(np.int8)
+        status[self.pending] = Status.SINGULAR  # the passage explains what followed
+        self.pending[:] = False
+        self.fresh[:] = False
+        return status
+
+    def fill_general(self, rows, j, Q, QD, QDD, Z, ZD, ZDD, iterations):
+        """Outputs and iteration counts at output ``j`` of samples the general solver
+        solved last."""
+        general = self.general
+        iterations[j, rows] = general.iterations[rows]
+        ok = rows[self.alive[rows]]
         if ok.size and Z.shape[0]:
-            z, zd, zdd = output_levels(kern, q[ok], qd[ok], qdd[ok], S[ok])
-            Z[:, j, rows[ok]], ZD[:, j, rows[ok]], ZDD[:, j, rows[ok]] = z.T, zd.T, zdd.T
+            z, zd, zdd = output_levels(self.solver.problem.kernels, general.q[ok],
+                                       general.qd[ok], general.qdd[ok], self.matrix[ok])
+            Z[:, j, ok], ZD[:, j, ok], ZDD[:, j, ok] = z.T, zd.T, zdd.T
+
+
+def _sign_conditioning(jac_u, jac_v, k: int, r: int, size: int):
+    """Sign of det Φ_u and :func:`~mbuq.kinematics.linalg.scaled_conditioning` from the
+    row-major component lists of Φ_u (k·k) and Φ_v (k·r); explicit for k <= 2."""
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        if k == 0:
+            return np.zeros(size, dtype=np.int8), np.ones(size)
+        if k > 2:
+            a = np.empty((size, k, k))
+            b = np.empty((size, k, r))
+            for i, entry in enumerate(jac_u):
+                a[:, i // k, i % k] = entry
+            for i, entry in enumerate(jac_v):
+                b[:, i // r, i % r] = entry
+            conditioning, sign = conditioning_sign(a, b)
+            return sign, conditioning
+        rows = [jac_u[i * k:(i + 1) * k] + jac_v[i * r:(i + 1) * r] for i in range(k)]
+        if k == 1:
+            (a00,) = jac_u
+            det = a00
+            smallest = np.abs(a00)
+            largest2 = sum(x * x for x in rows[0])
+        else:
+            a00, a01, a10, a11 = jac_u
+            det = a00 * a11 - a01 * a10
+            total = a00 * a00 + a01 * a01 + a10 * a10 + a11 * a11
+            # σ_min² of a 2×2 matrix: (T - sqrt(T² - 4 det²)) / 2, written without the
+            # cancellation as 2 det² / (T + sqrt(T² - 4 det²)).
+            root = np.sqrt(np.maximum(total * total - 4 * det * det, 0.0))
+            smallest = np.sqrt(2 * det * det / (total + root))
+            g00 = sum(x * x for x in rows[0])
+            g11 = sum(x * x for x in rows[1])
+            g01 = sum(x * y for x, y in zip(rows[0], rows[1]))
+            largest2 = 0.5 * (g00 + g11) + np.sqrt(0.25 * (g00 - g11) ** 2 + g01 * g01)
+        conditioning = np.broadcast_to(smallest / np.sqrt(largest2), (size,))
+        sign = np.broadcast_to(np.nan_to_num(np.sign(det)), (size,)).astype(np.int8)
+    return sign, np.where(np.isfinite(conditioning), conditioning, np.nan)
 
 
 def _dot(row, x):

@@ -9,7 +9,8 @@ axis; no Python loop over samples):
   from demanding an absolute 1e-9·|u|), at most ``max_iter`` iterations;
 * velocity: Φ_u u̇ = -Φ_v v̇;
 * acceleration: Φ_u ü = -(Φ_q q̇)_q q̇ - Φ_v v̈;
-* outputs: Z = Ψ, Ż = Ψ_q q̇, Z̈ = Ψ_q q̈ + (Ψ_q q̇)_q q̇.
+* outputs: Z = Ψ, Ż = Ψ_q q̇, Z̈ = Ψ_q q̈ + (Ψ_q q̇)_q q̇; for outputs in the
+  velocities, Z = Ψ(q, q̇; s), Ż = Ψ_q q̇ + Ψ_q̇ q̈ and no Z̈ (NaN).
 
 Over a motion the time steps are solved in order, each warm-started from the
 previous one by the Taylor predictor u + u̇ Δt + ü Δt²/2 (which keeps Newton
@@ -21,14 +22,30 @@ from __future__ import annotations
 
 import numpy as np
 
+from .continuation import (
+    PROBE_INTERVALS,
+    SINGULAR_PASSAGE,
+    StepState,
+    advance_rows,
+    conditioning_sign,
+    internal_grid,
+    minimum_conditioning,
+    passes_near_singular,
+)
 from .linalg import SINGULAR_TOL, hadamard_ratio, solve_stacked
 from .result import KinematicsResult, Status
 
-__all__ = ["solve", "solve_samples", "output_levels", "solve_instant", "resolve_times", "TOL",
+__all__ = ["solve", "solve_samples", "output_levels", "solve_instant", "solve_step",
+           "resolve_times", "motion_grid", "MotionStepper", "TOL",
            "MAX_ITER", "ASSEMBLY_TOL", "NEAR_SINGULAR"]
 
 #: Relative Newton–Raphson tolerance on the position update (the thesis's value).
 TOL = 1e-9
+#: Newton–Raphson iterations of a continuation step (a start, a restart, the last try of
+#: a step and the probes of the singular-passage search have the full budget).
+STEP_ITERATIONS = 12
+#: Parameter sets per evaluation of the drive when the internal grid is probed.
+PROBE_ROWS = 256
 #: Iteration budget per configuration.
 MAX_ITER = 50
 #: Residual max|Φ| (constraint units, usually m) above which a failed solve is called
@@ -50,6 +67,8 @@ def solve(
     max_iter: int = MAX_ITER,
     singular_tol: float = SINGULAR_TOL,
     assembly_tol: float = ASSEMBLY_TOL,
+    steps=None,
+    restart: bool = True,
 ) -> KinematicsResult:
     """Solve positions, velocities and accelerations for one or many parameter sets.
 
@@ -75,6 +94,12 @@ def solve(
     assembly_tol : float
         Failed samples whose smallest residual max|Φ| stayed above this
         (constraint units) are reported as NO_ASSEMBLY, others as NO_CONVERGENCE.
+    steps : tuple (internal, output), optional
+        The internal time grid of the continuation and the index of each output time
+        in it (:func:`motion_grid`); default: built from these parameters.
+    restart : bool
+        Whether a sample that failed is solved again at later times from its last good
+        configuration (so the result tells how much of the motion solves).
 
     Returns
     -------
@@ -114,26 +139,15 @@ def solve(
     Z, ZD, ZDD = (np.full((batch, n_t, n_o), np.nan) for _ in range(3))
     status = np.empty((batch, n_t), dtype=np.int8)
     iterations = np.zeros((batch, n_t), dtype=np.int32)
-
-    last_good = guess0.copy()
-    for j, t in enumerate(times):
-        if j == 0:
-            u0 = guess0
-        else:
-            dt = t - times[j - 1]
-            prev_u, prev_ud, prev_udd = (A[:, j - 1][:, u_idx] for A in (Q, QD, QDD))
-            predicted = prev_u + prev_ud * dt + 0.5 * prev_udd * dt**2
-            ok_prev = _rows_finite(predicted)
-            u0 = np.where(ok_prev[:, None], predicted, last_good)
-        st, it, q, qd, qdd = solve_instant(
-            kern, S, float(t), u0, u_idx, v_idx, n, tol, int(max_iter), singular_tol,
-            assembly_tol)
-        good = st == Status.OK
-        last_good[good] = q[good][:, u_idx]
+    if steps is None:
+        steps = motion_grid(kern, S, times) if k else (times, np.arange(times.size))
+    stepper = MotionStepper(kern, S, u_idx, v_idx, n, tol, int(max_iter), singular_tol,
+                            assembly_tol, restart)
+    for j, (st, q, qd, qdd, it) in enumerate(stepper.run(guess0, *steps)):
         Q[:, j], QD[:, j], QDD[:, j] = q, qd, qdd
         status[:, j], iterations[:, j] = st, it
         if n_o:
-            idx = np.flatnonzero(good)
+            idx = np.flatnonzero(st == Status.OK)
             if idx.size:
                 z, zd, zdd = output_levels(kern, q[idx], qd[idx], qdd[idx], S[idx])
                 Z[idx, j], ZD[idx, j], ZDD[idx, j] = z, zd, zdd
@@ -167,10 +181,39 @@ def resolve_times(problem, time) -> tuple[np.ndarray, bool]:
     return times, timed
 
 
+def motion_grid(kern, S, times):
+    """The continuation's internal grid for parameter sets ``S`` ``(B, m)`` and output
+    ``times``: ``(internal, output)`` of :func:`~mbuq.kinematics.continuation.internal_grid`,
+    the drive probed on a uniform grid of ``PROBE_INTERVALS`` intervals plus the outputs."""
+    times = np.atleast_1d(np.asarray(times, dtype=float))
+    if times.size < 2:
+        return times.copy(), np.arange(times.size)
+    fine = np.union1d(times, np.linspace(times[0], times[-1], PROBE_INTERVALS + 1))
+    moves = np.zeros(fine.size - 1)
+    for begin in range(0, S.shape[0], PROBE_ROWS):
+        with np.errstate(all="ignore"):
+            driven = kern.drive.numpy(S[begin:begin + PROBE_ROWS], fine[:, None])[:, :, 0]
+        step = np.abs(np.diff(driven, axis=0)).reshape(fine.size - 1, -1)
+        if step.shape[1]:
+            moves = np.fmax(moves, np.nanmax(np.where(np.isfinite(step), step, np.nan),
+                                             axis=1, initial=0.0))
+    return internal_grid(times, fine, moves)
+
+
 def solve_instant(kern, S, t, u0, u_idx, v_idx, n, tol, max_iter, singular_tol, assembly_tol):
     """All levels at one time for the whole batch; failed samples come back as NaN."""
+    return solve_step(kern, S, t, u0, u_idx, v_idx, n, tol, max_iter, singular_tol,
+                      assembly_tol)[:5]
+
+
+def solve_step(kern, S, t, u0, u_idx, v_idx, n, tol, max_iter, singular_tol, assembly_tol):
+    """:func:`solve_instant` and what continuation checks: ``(status, iterations, q, qd,
+    qdd, sign, contraction, conditioning)``, with ``sign`` the sign of det Φ_u at the
+    solution, ``contraction`` Newton's ratio of its second update to its first and
+    ``conditioning`` :func:`~mbuq.kinematics.linalg.scaled_conditioning` (NaN where the
+    solve failed). ``t`` is a time (s) or one per sample."""
     batch, k = S.shape[0], len(u_idx)
-    drive = kern.drive.numpy(S, t)  # (batch, 3, r)
+    drive = np.broadcast_to(kern.drive.numpy(S, t), (batch,) + kern.drive.shape)
     v, vd, vdd = drive[:, 0], drive[:, 1], drive[:, 2]
     valid = _rows_finite(S) & _rows_finite(drive) & _rows_finite(u0)
     q = np.full((batch, n), np.nan)
@@ -178,10 +221,12 @@ def solve_instant(kern, S, t, u0, u_idx, v_idx, n, tol, max_iter, singular_tol, 
     q[:, v_idx], qd[:, v_idx], qdd[:, v_idx] = v, vd, vdd
     status = np.full(batch, Status.OK, dtype=np.int8)
     iterations = np.zeros(batch, dtype=np.int32)
+    sign = np.zeros(batch, dtype=np.int8)
+    contraction, conditioning = np.zeros(batch), np.ones(batch)
     status[~valid] = Status.INVALID_INPUT
     if k:
-        u, st, it = _newton(kern, S, q, u0, valid, u_idx, tol, max_iter, singular_tol,
-                            assembly_tol)
+        u, st, it, contraction = _newton(kern, S, q, u0, valid, u_idx, tol, max_iter,
+                                         singular_tol, assembly_tol)
         status[valid], iterations[:] = st[valid], it
         q[:, u_idx] = u
         idx = np.flatnonzero(status == Status.OK)
@@ -198,10 +243,164 @@ def solve_instant(kern, S, t, u0, u_idx, v_idx, n, tol, max_iter, singular_tol, 
                                    singular_tol)
             qd[idx[:, None], u_idx] = ud
             qdd[idx[:, None], u_idx] = udd
-            status[idx[singular]] = Status.SINGULAR
+            conditioning[idx], sign[idx] = conditioning_sign(jac_u, jac_v)
+            # Scaled to the whole constraint gradient, so a 1×1 Φ_u is judged too.
+            status[idx[singular | ~(conditioning[idx] >= singular_tol)]] = Status.SINGULAR
+            if jac_u.shape[1] > k:
+                # Redundant constraints: least squares converged; they must also hold.
+                residual = _row_max_abs(kern.phi.numpy(qi, Si))
+                status[idx[~(residual <= assembly_tol)]] = Status.NO_ASSEMBLY
     failed = status != Status.OK
     q[failed], qd[failed], qdd[failed] = np.nan, np.nan, np.nan
-    return status, iterations, q, qd, qdd
+    conditioning[failed] = np.nan
+    return status, iterations, q, qd, qdd, sign, contraction, conditioning
+
+
+class MotionStepper:
+    """The general solver's continuation over a motion, for a batch of parameter sets.
+
+    Call :meth:`run` with the starting guess and the internal grid; it yields the
+    levels at each output time. Samples continue along the internal grid by
+    :func:`~mbuq.kinematics.continuation.advance_rows` (halving untrusted steps); a
+    local minimum of the scaled conditioning of Φ_u is searched between the steps
+    around it, and a singular passage is reported as SINGULAR at the next output time.
+    A sample that fails is reported at the output time that follows, and restarted at
+    later output times from its last good configuration (no predictor), unless
+    ``restart`` is False (propagation only needs to know that it failed).
+    """
+
+    def __init__(self, kern, S, u_idx, v_idx, n, tol, max_iter, singular_tol, assembly_tol,
+                 restart: bool = True):
+        self.kern, self.S = kern, S
+        self.restart = restart
+        self.u_idx, self.v_idx, self.n = u_idx, v_idx, n
+        self.options = (tol, max_iter, singular_tol, assembly_tol)
+        batch = S.shape[0]
+        self.q, self.qd, self.qdd = (np.full((batch, n), np.nan) for _ in range(3))
+        self.iterations = np.zeros(batch, dtype=np.int32)
+        self.conditioning = np.full(batch, np.nan)
+        self.continuing = False  # solves are continuation steps (see STEP_ITERATIONS)
+
+    def instant(self, rows, t, start, keep: bool = True):
+        """Solve ``rows`` at ``t`` from ``start``; keeps the full coordinates per row."""
+        tol, max_iter, singular_tol, assembly_tol = self.options
+        if self.continuing:
+            # A continuation step starts close to the path: Newton converges fast or the
+            # step is too long (and is halved).
+            max_iter = min(max_iter, STEP_ITERATIONS)
+        st, it, q, qd, qdd, sign, contraction, c = solve_step(
+            self.kern, self.S[rows], t, start, self.u_idx, self.v_idx, self.n, tol,
+            max_iter, singular_tol, assembly_tol)
+        if keep:
+            self.q[rows], self.qd[rows], self.qdd[rows] = q, qd, qdd
+            self.iterations[rows], self.conditioning[rows] = it, c
+        u = self.u_idx
+        return st, q[:, u], qd[:, u], qdd[:, u], sign, contraction, c
+
+    def step(self, rows, t, start):
+        """:meth:`instant` as a continuation step (a smaller iteration budget)."""
+        self.continuing = True
+        try:
+            return self.instant(rows, t, start)
+        finally:
+            self.continuing = False
+
+    def probe(self, rows, t, start):
+        """:meth:`instant` without keeping anything (searches off the path)."""
+        return self.instant(rows, t, start, keep=False)
+
+    def run(self, guess, internal, output):
+        batch = self.S.shape[0]
+        every = np.arange(batch)
+        st, u, ud, udd, sign, _, _ = self.instant(every, float(internal[0]), guess)
+        state = StepState(u, ud, udd, sign)
+        alive = st == Status.OK
+        last_good = np.array(guess, dtype=float)
+        last_good[alive] = u[alive]
+        reported = st.copy()
+        pending = np.zeros(batch, dtype=bool)  # a singular passage before the next output
+        fresh = np.zeros(batch, dtype=bool)  # failed during the current output interval
+        before = np.full(batch, np.nan)  # conditioning one internal step back
+        path = [state.u.copy(), state.u.copy()]  # u two and one internal steps back
+        # An output is held back one internal step: a passage is only seen as a minimum
+        # of the conditioning one step after it.
+        held, held_at = self._levels(alive, reported, pending), 0
+        next_output = 1
+        for i in range(1, internal.size):
+            t0, t1 = float(internal[i - 1]), float(internal[i])
+            now = self.conditioning.copy()  # at t0
+            rows = np.flatnonzero(alive)
+            if rows.size:
+                st, end = advance_rows(self.step, rows, t0, t1, state.take(rows),
+                                       self.options[0], self.instant)
+                state.put(rows, end)
+                bad = st != Status.OK
+                reported[rows[bad]] = st[bad]
+                alive[rows[bad]] = False
+                fresh[rows[bad]] = True
+                last_good[rows[~bad]] = end.u[~bad]
+                if i >= 2:
+                    passage, where = self._passages(rows, now, before, path, state.u,
+                                                    internal, i)
+                    late = where <= t0 if held_at == i - 1 else np.zeros(where.size, bool)
+                    _flag(held, passage[late])
+                    pending[passage[~late]] = True
+            before = now
+            path = [path[1], state.u.copy()]
+            if held is not None:
+                yield held
+                held = None
+            if next_output < output.size and i == output[next_output]:
+                next_output += 1
+                stale = np.flatnonzero(~alive & ~fresh) if self.restart else every[:0]
+                if stale.size:
+                    st, u, ud, udd, sign, _, _ = self.instant(stale, t1, last_good[stale])
+                    reported[stale] = st
+                    back = st == Status.OK
+                    alive[stale[back]] = True
+                    state.put(stale[back], StepState(u[back], ud[back], udd[back], sign[back]))
+                    last_good[stale[back]] = u[back]
+                held, held_at = self._levels(alive, reported, pending), i
+                pending[:] = False
+                fresh[:] = False
+        if held is not None:
+            yield held
+
+    def _passages(self, rows, now, before, path, u, internal, i):
+        """The samples among ``rows`` with a singular passage around internal time
+        ``i - 1``, and the passage times: ``now``, ``before`` are the conditioning there
+        and one step earlier, ``path`` the dependent coordinates two and one steps back,
+        ``u`` now."""
+        at = rows[now[rows] <= SINGULAR_PASSAGE]  # singular on the grid itself
+        near = passes_near_singular(before[rows], now[rows], self.conditioning[rows])
+        rows = rows[near & ~(now[rows] <= SINGULAR_PASSAGE)]
+        if not rows.size:
+            return at, np.full(at.size, float(internal[i - 1]))
+        times = tuple(float(internal[m]) for m in (i - 2, i - 1, i))
+        smallest, where = minimum_conditioning(
+            self.probe, rows, times, (path[0][rows], path[1][rows], u[rows]),
+            (before[rows], now[rows], self.conditioning[rows]))
+        singular = smallest <= SINGULAR_PASSAGE
+        return (np.concatenate([at, rows[singular]]),
+                np.concatenate([np.full(at.size, times[1]), where[singular]]))
+
+    def _levels(self, alive, reported, pending):
+        """``(status, q, qd, qdd, iterations)`` of the whole batch now."""
+        status = np.where(alive, Status.OK, reported).astype(np.int8)
+        keep = alive[:, None]
+        held = (status, np.where(keep, self.q, np.nan), np.where(keep, self.qd, np.nan),
+                np.where(keep, self.qdd, np.nan), self.iterations.copy())
+        _flag(held, np.flatnonzero(pending))  # the passage explains what followed
+        return held
+
+
+def _flag(levels, rows) -> None:
+    """Mark ``rows`` of held output ``levels`` as SINGULAR (a singular passage)."""
+    if levels is None or not rows.size:
+        return
+    status, q, qd, qdd, _ = levels
+    status[rows] = Status.SINGULAR
+    q[rows], qd[rows], qdd[rows] = np.nan, np.nan, np.nan
 
 
 def _newton(kern, S, q, u0, valid, u_idx, tol, max_iter, singular_tol, assembly_tol):
@@ -211,6 +410,7 @@ def _newton(kern, S, q, u0, valid, u_idx, tol, max_iter, singular_tol, assembly_
     status = np.full(batch, Status.NO_CONVERGENCE, dtype=np.int8)
     iterations = np.zeros(batch, dtype=np.int32)
     smallest = np.full(batch, np.inf)  # smallest residual seen: separates the failure kinds
+    first_update, contraction = np.zeros(batch), np.zeros(batch)
     active = np.flatnonzero(valid)
     for it in range(1, max_iter + 1):
         if not active.size:
@@ -228,7 +428,14 @@ def _newton(kern, S, q, u0, valid, u_idx, tol, max_iter, singular_tol, assembly_
         with np.errstate(invalid="ignore"):
             size = _row_max_abs(ua)
             finite = np.isfinite(size)
-            converged = finite & (_row_max_abs(du) <= tol * np.maximum(1.0, size))
+            update = _row_max_abs(du)
+            converged = finite & (update <= tol * np.maximum(1.0, size))
+            if it == 1:
+                first_update[sel] = update
+            elif it == 2:
+                # Updates already at the tolerance say nothing about contraction.
+                big = first_update[sel] > 10 * tol * np.maximum(1.0, size)
+                contraction[sel] = np.where(big, update / first_update[sel], 0.0)
         if every and np.all(finite):
             u[:] = ua
         else:
@@ -251,7 +458,7 @@ def _newton(kern, S, q, u0, valid, u_idx, tol, max_iter, singular_tol, assembly_
             smallest[active] > assembly_tol, Status.NO_ASSEMBLY,
             np.where(stalled_singular, Status.SINGULAR, Status.NO_CONVERGENCE))
     u[status != Status.OK] = np.nan
-    return u, status, iterations
+    return u, status, iterations, contraction
 
 
 def _row_max_abs(a: np.ndarray) -> np.ndarray:
@@ -273,12 +480,18 @@ def _rows_finite(a: np.ndarray) -> np.ndarray:
 
 
 def output_levels(kern, q, qd, qdd, S):
-    """Outputs ``Z = Ψ(q; s)``, ``Ż = Ψ_q q̇`` and ``Z̈ = Ψ_q q̈ + Ψ̇_q q̇`` for a batch
-    ``(B, n)`` of coordinates and parameters ``S`` ``(B, m)``."""
-    z = kern.psi.numpy(q, S)
-    jac = kern.psi_q.numpy(q, S)
+    """Outputs ``Z = Ψ(q, q̇; s)``, ``Ż = Ψ_q q̇ + Ψ_q̇ q̈`` and ``Z̈ = Ψ_q q̈ + Ψ̇_q q̇`` for
+    a batch ``(B, n)`` of coordinates and parameters ``S`` ``(B, m)``. Velocity outputs
+    (``kern.symbolic.velocity_outputs``) have no acceleration level: NaN in ``Z̈``."""
+    z = kern.outputs.numpy(q, qd, S)
+    jac = kern.outputs_q.numpy(q, qd, S)
     zd = np.einsum("bon,bn->bo", jac, qd)
     zdd = np.einsum("bon,bn->bo", jac, qdd) + kern.psi_gamma.numpy(q, qd, S)
+    velocity = list(kern.symbolic.velocity_outputs)
+    if velocity:
+        rates = kern.outputs_qd.numpy(q, qd, S)[:, velocity]
+        zd[:, velocity] += np.einsum("bon,bn->bo", rates, qdd)
+        zdd[:, velocity] = np.nan
     return z, zd, zdd
 
 

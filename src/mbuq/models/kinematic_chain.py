@@ -4,7 +4,9 @@ Solves are the lean batched solver's (:class:`mbuq.kinematics.batch.BatchSolver`
 Newton–Raphson in lockstep over the batch, failures classified by the general
 solver); the quantities are the dependent coordinates, the driven coordinates
 whose motion depends on a random variable, and the outputs, at the levels
-position, velocity and acceleration. Its intrusive schemes are the stochastic
+position, velocity and acceleration (outputs in the coordinate velocities have no
+acceleration level: :meth:`KinematicChain.settings` names them, and the result leaves
+them out). Its intrusive schemes are the stochastic
 Galerkin method and the thesis's projected Newton
 (:mod:`mbuq.models.kinematic_galerkin`); Monte Carlo can run it through kernels
 compiled with numba (:mod:`mbuq.compiled`).
@@ -13,6 +15,7 @@ compiled with numba (:mod:`mbuq.compiled`).
 from __future__ import annotations
 
 from functools import cached_property
+from itertools import product
 
 import numpy as np
 
@@ -22,6 +25,7 @@ from ..engine.model import Model, Solution, register_model
 from ..errors import MissingDependencyError
 from ..kinematics.batch import BatchSolver
 from ..kinematics.memory import keep_heap_pad
+from ..kinematics.solver import motion_grid
 from ..model.quantities import QuantitySet
 from .kinematic_galerkin import galerkin_coefficients
 
@@ -34,6 +38,33 @@ KINEMATIC_LEVELS = ("position", "velocity", "acceleration")
 BATCH = 2**14
 #: Bound on samples × time steps per batch, so a long motion keeps batches small.
 BATCH_POINTS = 2**16
+
+
+#: Supports wider than this (normal tails) are probed at these quantiles.
+TAIL = 1e-9
+
+
+def support_extremes(distributions) -> np.ndarray:
+    """Points ``(n_random, P)`` at the extremes of the random variables' supports: the
+    means, each variable at both ends of its support with the others at their means,
+    and the corners when there are at most 10 variables (unbounded supports end at the
+    :data:`TAIL` quantiles)."""
+    means = np.array([d.mean for d in distributions], dtype=float)
+    ends = []
+    for d in distributions:
+        low, high = d.support
+        low = low if np.isfinite(low) else float(d.ppf(TAIL))
+        high = high if np.isfinite(high) else float(d.ppf(1 - TAIL))
+        ends.append((low, high))
+    points = [means]
+    for i, pair in enumerate(ends):
+        for value in pair:
+            point = means.copy()
+            point[i] = value
+            points.append(point)
+    if 1 < len(ends) <= 10:
+        points += [np.array(corner) for corner in product(*ends)]
+    return np.array(points).T
 
 
 @register_model
@@ -68,12 +99,34 @@ class KinematicChain(Model):
     def solver(self) -> BatchSolver:
         return BatchSolver(self.problem)
 
+    @cached_property
+    def steps(self):
+        """The continuation's internal grid over the motion, ``(internal, output)``, or
+        None without one. Built once from the extremes of the random variables' supports
+        (:func:`support_extremes`), so every batch of every method steps alike and a
+        sample's result does not depend on the batch it is solved in."""
+        if self.times is None:
+            return None
+        parameters = self.problem.parameter_values(support_extremes(self.distributions).T)
+        return motion_grid(self.problem.kernels, parameters, self.times)
+
     def batch_size(self) -> int:
         return max(64, min(BATCH, BATCH_POINTS // self.n_times))
 
+    def settings(self) -> dict:
+        """``{"omitted": {level: [names]}}`` when some output uses coordinate velocities:
+        such outputs have no acceleration level, and the result leaves them out there
+        (:class:`~mbuq.engine.result.PropagationResult`; the solves hold NaN in their
+        place, :class:`~mbuq.model.quantities.QuantitySet`)."""
+        omitted = self.quantity_set.omitted
+        return {"omitted": {level: list(names) for level, names in omitted.items()}} \
+            if omitted else {}
+
     def prepare(self) -> None:
         self.problem.kernels.generate()
-        _ = self.quantity_set, self.solver.staged
+        _ = self.quantity_set, self.steps
+        if not self.problem.redundant:  # the lean solver's kernels (square systems only)
+            _ = self.solver.staged
         # Chunks then reuse freed memory instead of page-faulting it back.
         keep_heap_pad()
 
@@ -81,7 +134,9 @@ class KinematicChain(Model):
         x = np.asarray(x, dtype=float)
         size = x.shape[1]
         columns = self.problem.kernels.parameters.function(*x)
-        q, qd, qdd, z, zd, zdd, status, _ = self.solver.solve_columns(columns, size, self.times)
+        # A failed sample is failed: it is not solved again later in the motion.
+        q, qd, qdd, z, zd, zdd, status, _ = self.solver.solve_columns(
+            columns, size, self.times, self.steps, restart=False)
         index = self.quantity_set.coordinate_index
         values = {"position": np.concatenate([q[index], z]),
                   "velocity": np.concatenate([qd[index], zd]),
@@ -91,7 +146,7 @@ class KinematicChain(Model):
     def compiled_kernel(self):
         if not compiled.available():
             raise MissingDependencyError("numba is not installed (pip install 'mbuq[fast]')")
-        return compiled_backend.kernel_for(self.problem)
+        return compiled_backend.kernel_for(self.problem, self.steps)
 
     def galerkin_coefficients(self, method, setup, screened, *, tol, max_iter):
         if not self.problem.symbolic.u_index:

@@ -119,13 +119,15 @@ class _GalerkinOperator:
     def __init__(self, setup, jac_u):
         self.setup = setup
         self.jac_u = jac_u
-        n_terms, k = setup.basis.n_terms, jac_u.shape[-1]
+        n_terms, n_c, k = setup.basis.n_terms, jac_u.shape[-2], jac_u.shape[-1]
         self.shape = (n_terms, k)
-        self.dense = (n_terms * k) ** 2 * setup.n_nodes <= DENSE_BUDGET
+        # Redundant constraints (n_c > k) make the block system tall: least squares, dense.
+        self.square = n_c == k
+        self.dense = (n_terms * k) ** 2 * setup.n_nodes <= DENSE_BUDGET or not self.square
         if self.dense:
             blocks = np.einsum("lq,qci,qm->lcmi", setup.projector, jac_u, setup.design,
                                optimize=True)
-            self.matrix = blocks.reshape(n_terms * k, n_terms * k)
+            self.matrix = blocks.reshape(n_terms * n_c, n_terms * k)
         else:
             self.mean_jacobian = np.tensordot(setup.grid.weights, jac_u, axes=(0, 0))
 
@@ -135,6 +137,11 @@ class _GalerkinOperator:
 
     def solve(self, rhs: np.ndarray, t: float, what: str, rtol: float) -> np.ndarray:
         if self.dense:
+            if not self.square:
+                x, _, rank, _ = np.linalg.lstsq(self.matrix, rhs.reshape(-1), rcond=None)
+                if rank < self.matrix.shape[1]:
+                    raise _singular(what, t)
+                return x.reshape(self.shape)
             try:
                 x = np.linalg.solve(self.matrix, rhs.reshape(-1))
             except np.linalg.LinAlgError:

@@ -70,9 +70,15 @@ def describe_problem(problem) -> str:
                      "(computed torque control)")
         return "\n".join(lines + _analysis_lines(problem))
     chain = "open chain" if problem.is_open_chain else "closed chain"
+    independent = len(problem.constraints) - problem.redundant
+    redundant = (f" ({len(problem.constraints)} constraints, {problem.redundant} redundant: "
+                 "solved by least squares, their consistency checked by the residual)"
+                 if problem.redundant else "")
+    counted = f"{independent} independent constraints" if problem.redundant else \
+        f"{independent} constraints"
     lines.append(f"Degrees of freedom: {len(problem.coordinates)} coordinates - "
-                 f"{len(problem.constraints)} constraints = {problem.dof} ({chain}; driven: "
-                 f"{', '.join(problem.driven_names) or 'none'}; dependent: "
+                 f"{counted} = {problem.dof}{redundant} ({chain}; "
+                 f"driven: {', '.join(problem.driven_names) or 'none'}; dependent: "
                  f"{', '.join(problem.dependent_names) or 'none'})")
     if problem.motion is not None:
         m = problem.motion
@@ -110,8 +116,13 @@ def describe_derivation(problem) -> str:
         lines += [f"    [{r}] = {_expr(sm.gamma[i])}" for i, r in enumerate(cons)]
     if outs:
         lines += _matrix("Psi_q = dPsi/dq", sm.psi_q, outs, problem.coordinate_names)
-        lines.append("  (Psi_q q')_q q':")
-        lines += [f"    [{r}] = {_expr(sm.psi_gamma[i])}" for i, r in enumerate(outs)]
+        if sm.velocity_outputs:  # outputs in the velocities: Ż = Ψ_q q̇ + Ψ_q' q̈
+            lines += _matrix("Psi_q' = dPsi/dq'", sm.psi_qd, outs, problem.coordinate_names)
+        lines.append("  (Psi_q q')_q q':" + (" (not for outputs in the velocities, which have "
+                                              "no acceleration level)"
+                                              if sm.velocity_outputs else ""))
+        lines += [f"    [{r}] = {_expr(sm.psi_gamma[i])}" for i, r in enumerate(outs)
+                  if i not in sm.velocity_outputs]
     if not (cons or outs):
         lines.append("  (no constraints and no outputs)")
     return "\n".join(lines)
@@ -123,10 +134,12 @@ def describe_solution(result, index=0) -> str:
     when = f" at t = {_num(result.time[index])} s" if result.time is not None else ""
     lines = [f"Nominal solution{when} (SI units: rad or m, per s, per s^2):",
              f"  {'name':<12} {'position':>16} {'velocity':>16} {'acceleration':>16}"]
+    status = np.asarray(result.status)[at]
     for name in result.coordinate_names + result.output_names:
         p, v, a = (np.asarray(x)[at] for x in result[name])
-        lines.append(f"  {name:<12} {_num(p):>16} {_num(v):>16} {_num(a):>16}")
-    status = np.asarray(result.status)[at]
+        # A solved output without an acceleration is one in the velocities: not reported.
+        shown = "-" if np.isnan(a) and int(status) == Status.OK else _num(a)
+        lines.append(f"  {name:<12} {_num(p):>16} {_num(v):>16} {shown:>16}")
     lines.append(f"  status: {Status(int(status)).reason}; Newton-Raphson iterations: "
                  f"{int(np.asarray(result.iterations)[at])}")
     return "\n".join(lines)
