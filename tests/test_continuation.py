@@ -155,6 +155,7 @@ def test_a_near_toggle_that_is_not_singular_is_solved():
     assert result.all_ok
 
 
+@pytest.mark.slow  # in CI's `pytest -m slow` run; seconds each
 def test_check_and_every_method_exit_3_on_a_toggle(tmp_path, capsys):
     path = tmp_path / "toggle.toml"
     path.write_text(TOGGLE.format(L3="4.0", steps=101))

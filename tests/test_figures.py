@@ -206,6 +206,7 @@ def test_convergence_figure_lines_hold_the_errors(point_study):
         np.testing.assert_allclose(line.get_ydata(), expected)
 
 
+@pytest.mark.slow  # in CI's `pytest -m slow` run; seconds each
 def test_study_figures_writes_the_same_files(motion_study, tmp_path):
     paths = study_figures.study_figures(motion_study, tmp_path)
     assert sorted(p.name for p in paths) == sorted(

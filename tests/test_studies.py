@@ -243,6 +243,7 @@ def test_unwritable_output_exits_2_without_traceback(tmp_path, capsys):
     assert "Not a directory" in capsys.readouterr().err
 
 
+@pytest.mark.slow  # in CI's `pytest -m slow` run; seconds each
 def test_reproduce_smoke_end_to_end(tmp_path, capsys):
     # The reduced variant of `mbuq reproduce --quick` (same code path, tiny counts).
     assert main(["reproduce", "--smoke", "--out", str(tmp_path),

@@ -110,6 +110,7 @@ def test_cluster_gives_the_serial_result(problem, serial, client):
     assert_identical(by_address, serial)
 
 
+@pytest.mark.slow  # in CI's `pytest -m slow` run; seconds each
 def test_control_monte_carlo_on_the_cluster_gives_the_serial_result(client):
     # A closed loop runs through the same blocks, seeds and executors as a kinematic chain.
     problem = mbuq.load(EXAMPLES / "two_link_ctc.toml")
@@ -186,6 +187,7 @@ class _DiesOnce:
         return self.job(block)
 
 
+@pytest.mark.slow  # in CI's `pytest -m slow` run; seconds each
 def test_a_killed_worker_process_loses_no_block(problem, serial, tmp_path):
     distributed = pytest.importorskip("distributed")
     import cloudpickle

@@ -43,6 +43,7 @@ def test_smolyak_fallback_matches_tensor_grid(chain6, monkeypatch):
     assert_close(sparse, tensor, rtol=1e-8)
 
 
+@pytest.mark.slow  # in CI's `pytest -m slow` run; seconds each
 def test_matrix_free_galerkin_equals_dense(chain6, monkeypatch):
     dense = propagate(chain6, "galerkin", order=2)
     monkeypatch.setattr(galerkin_module, "DENSE_BUDGET", 0)
@@ -63,6 +64,7 @@ def test_hyperbolic_truncation_fewer_terms_close_answer(chain6):
     assert nisp.terms == hyperbolic.terms
 
 
+@pytest.mark.slow  # in CI's `pytest -m slow` run; seconds each
 def test_twenty_parameters_galerkin_within_monte_carlo_interval():
     problem = loads(chain_problem(20))
     result = propagate(problem, "galerkin", order=2)

@@ -214,6 +214,8 @@ def _cmd_run(args) -> int:
     document = json.dumps(result.to_dict(), allow_nan=False)
     if args.json == "-":
         sys.stdout.write(document + "\n")
+        for warning in result.warnings:  # the table is not printed: say them on stderr
+            print(f"mbuq: warning: {warning}", file=sys.stderr)
     else:
         if args.json is not None:
             write_atomically(args.json, document + "\n")
