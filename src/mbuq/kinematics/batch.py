@@ -29,14 +29,14 @@ import numpy as np
 
 from .continuation import (
     SINGULAR_PASSAGE,
+    WATCH,
     StepState,
     advance_rows,
-    conditioning_sign,
     minimum_conditioning,
     passes_near_singular,
     trusted,
 )
-from .linalg import SINGULAR_TOL, solve_stacked
+from .linalg import SINGULAR_TOL, scaled_conditioning, solve_stacked
 from .result import KinematicsResult, Status
 from .solver import (
     ASSEMBLY_TOL,
@@ -531,7 +531,18 @@ def _sign_conditioning(jac_u, jac_v, k: int, r: int, size: int):
                 a[:, i // k, i % k] = entry
             for i, entry in enumerate(jac_v):
                 b[:, i // r, i % r] = entry
-            conditioning, sign = conditioning_sign(a, b)
+            det = np.linalg.det(a)
+            # σ_min(Φ_u) = |det| / Π_{i<k} σ_i >= |det| / (||Φ_u||_F² / (k-1))^((k-1)/2) (the
+            # mean of the other σ_i² is at most ||Φ_u||_F² / (k-1)) and σ_max(Φ_q) <= ||Φ_q||_F:
+            # where this lower bound already reaches WATCH the exact value is not needed
+            # (continuation only looks closer below WATCH), and the bound stands in for it.
+            square_u = np.einsum("bij,bij->b", a, a)
+            frobenius_q = np.sqrt(square_u + np.einsum("bij,bij->b", b, b))
+            conditioning = np.abs(det) / ((square_u / (k - 1)) ** ((k - 1) / 2) * frobenius_q)
+            close = np.flatnonzero(~(conditioning >= WATCH))
+            if close.size:
+                conditioning[close] = scaled_conditioning(a[close], b[close])
+            sign = np.nan_to_num(np.sign(det)).astype(np.int8)
             return sign, conditioning
         rows = [jac_u[i * k:(i + 1) * k] + jac_v[i * r:(i + 1) * r] for i in range(k)]
         if k == 1:

@@ -317,9 +317,17 @@ def minimum_conditioning(instant, rows, times, path, values) -> tuple:
     x1, x2 = hi - ratio * (hi - lo), lo + ratio * (hi - lo)
     c1, c2 = conditioning(x1), conditioning(x2)
     c_lo, c_mid, c_hi = (np.asarray(v, dtype=float) for v in values)
+    # The steepest slope between the points known exactly (the ends only below WATCH: above
+    # it the lean solver gives a lower bound instead); of three points around a minimum two
+    # lie on one side of it.
+    known = [(t_lo, np.where(c_lo < WATCH, c_lo, np.nan)), (x1, c1), (t_mid, c_mid),
+             (x2, c2), (t_hi, np.where(c_hi < WATCH, c_hi, np.nan))]
+    known.sort(key=lambda point: float(np.mean(point[0])))
+    slope = np.zeros(size)
     with np.errstate(invalid="ignore"):
-        slope = 2 * np.fmax(np.abs(c_mid - c_lo) / (t_mid - t_lo),
-                            np.abs(c_hi - c_mid) / (t_hi - t_mid))
+        for (ta, ca), (tb, cb) in zip(known, known[1:]):
+            slope = np.fmax(slope, np.abs(cb - ca) / np.abs(tb - ta))
+    slope *= 2
     best = c_mid.copy()
     where = np.full(size, t_mid)
     for x, c in ((x1, c1), (x2, c2)):

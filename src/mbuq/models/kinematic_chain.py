@@ -36,8 +36,12 @@ KINEMATIC_LEVELS = ("position", "velocity", "acceleration")
 #: Samples per batch for one configuration: measured fastest on a 2-core machine for the
 #: four-bar (arrays of 128 KiB stay in the L2 cache; larger batches are ~30 % slower).
 BATCH = 2**14
-#: Bound on samples × time steps per batch, so a long motion keeps batches small.
-BATCH_POINTS = 2**16
+#: Bound on samples × time steps per batch, so a long motion keeps batches within memory
+#: (2^19 points: ~40 MB of coordinates for a three-coordinate loop). Over a motion the
+#: per-step work of continuation is paid per batch, so batches are larger than for one
+#: configuration: on the slider-crank (101 steps) Monte Carlo ran 2.5x faster at 2^19
+#: points (5 190 samples) than at 2^16.
+BATCH_POINTS = 2**19
 
 
 #: Supports wider than this (normal tails) are probed at these quantiles.
