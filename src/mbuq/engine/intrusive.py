@@ -1,7 +1,8 @@
 """The intrusive methods (stochastic Galerkin, projected Newton), written once.
 
 The engine builds the basis and the quadrature grid, screens the model at every
-node and at the corners of the support (a Galerkin system over a support where
+node and at probes of the support (its corners, per-variable sweeps and a
+space-filling set: :mod:`mbuq.engine.probes`; a Galerkin system over a support where
 the model does not exist would return numbers for a mechanism that is not
 there), and hands the setup to the model's own scheme
 (:meth:`~mbuq.engine.model.Model.galerkin_coefficients`), which returns the
