@@ -217,10 +217,10 @@ def test_runtime_rotation_lu_and_moments():
         ratio = runtime.lu_factor(lu, piv)
         runtime.lu_solve(lu, piv, x)
         np.testing.assert_allclose(x, np.linalg.solve(m, b), rtol=1e-10)
-        expected = abs(np.linalg.det(m)) / np.prod(np.linalg.norm(m, axis=1))
+        expected = np.linalg.det(m) / np.prod(np.linalg.norm(m, axis=1))  # signed
         np.testing.assert_allclose(ratio, expected, rtol=1e-12)
     singular = np.array([[1.0, 2.0, 3.0], [2.0, 4.0, 6.0], [0.0, 1.0, 1.0]])
-    assert runtime.lu_factor(singular, np.zeros(3, dtype=np.int64)) < 1e-15
+    assert abs(runtime.lu_factor(singular, np.zeros(3, dtype=np.int64))) < 1e-15
 
     # Large offset, small spread: the shifted power sums must not cancel.
     values = 1e3 + rng.normal(scale=1e-3, size=(3000, 5))  # naive Σx² - n·mean² fails here

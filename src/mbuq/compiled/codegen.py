@@ -57,7 +57,7 @@ __all__ = ["KernelCode", "generate", "ROTATION_MAX", "CODEGEN_VERSION"]
 #: or warm-start jump evaluates ``sin``/``cos`` afresh.
 ROTATION_MAX = 0.1
 #: Part of every kernel's digest: bump when the generated code's shape changes.
-CODEGEN_VERSION = "2"
+CODEGEN_VERSION = "3"
 
 
 class _Printer(PythonCodePrinter):
@@ -347,7 +347,8 @@ def _solve_lines(k: int, a: str, b: str, x: str, negate: bool, factor: bool = Tr
     lines = [f"wa[{i}, {j}] = {a}{i}_{j}" for i in range(k) for j in range(k)] if factor else []
     lines += [f"wb[{i}] = {sign}{b}{i}" for i in range(k)]
     if factor:
-        lines += ["if not (lu_factor(wa, piv) >= singular_tol):", "    bad = True"]
+        lines += ["ratio = lu_factor(wa, piv)", "if not (abs(ratio) >= singular_tol):",
+                  "    bad = True"]
     lines += ["lu_solve(wa, piv, wb)"]
     return lines + [f"{x}{i} = wb[{i}]" for i in range(k)]
 
@@ -492,6 +493,10 @@ def _assemble(problem, stages, table_names, k, n_random, n_q, timed, coefficient
     if k:
         inner += ["bad = False"] + _solve_lines(k, "s_a", "s_b", "g_ud", negate=False)
         inner += ["if bad:", "    ok = False", "    break"]
+    if timed and k >= 3:
+        # The sign of det Φ_u from the LU factors: a change goes to the numpy path.
+        inner += ["if j > 0 and not (ratio * g_det > 0.0):", "    ok = False", "    break",
+                  "g_det = ratio"]
     inner += stages["rates"]
     if k:
         inner += _solve_lines(k, "s_a", "r_b", "g_udd", negate=False, factor=False)

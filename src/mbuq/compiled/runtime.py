@@ -61,8 +61,9 @@ def rotate(s, c, d):
 
 @njit(**_JIT)
 def lu_factor(a, piv):
-    """LU with partial pivoting of the square ``a``, in place; returns the Hadamard ratio
-    ``|det a| / Π_i ||a_i||`` (rows of the original matrix; NaN-safe: NaN compares false)."""
+    """LU with partial pivoting of the square ``a``, in place; returns the signed Hadamard
+    ratio ``det a / Π_i ||a_i||`` (rows of the original matrix; NaN-safe: NaN compares
+    false). Its absolute value measures conditioning, its sign is that of det a."""
     k = a.shape[0]
     rows = 1.0
     for i in range(k):
@@ -90,7 +91,7 @@ def lu_factor(a, piv):
             a[i, col] = factor
             for j in range(col + 1, k):
                 a[i, j] -= factor * a[col, j]
-    return abs(det) / rows
+    return det / rows
 
 
 @njit(**_JIT)
