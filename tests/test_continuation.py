@@ -188,3 +188,40 @@ t = { start = 0.0, stop = 1.0, steps = 11 }
         assert status[5] == Status.SINGULAR
         assert np.all(status[np.arange(11) != 5] == Status.OK)
         assert np.allclose(result.q[0, 6:, 1], np.cbrt(problem.time[6:] - 0.5), atol=1e-9)
+
+
+def test_a_jump_that_halving_does_not_remove_is_reported_not_taken():
+    # A corrector that always lands 2π away from the predictor (a winding) or on the other
+    # branch: continuation halves the step to the end, then reports BRANCH_LOST.
+    from mbuq.kinematics.continuation import MAX_SUBSTEPS, StepState, advance_rows
+
+    calls = []
+
+    def jumping(rows, t, start):
+        calls.append(t)
+        u = start + 2 * np.pi
+        ones = np.ones(rows.size)
+        return (np.full(rows.size, Status.OK, dtype=np.int8), u, np.zeros_like(u),
+                np.zeros_like(u), ones.astype(np.int8), 0 * ones, ones)
+
+    state = StepState(np.zeros((3, 2)), np.ones((3, 2)), np.zeros((3, 2)),
+                      np.ones(3, dtype=np.int8))
+    status, _ = advance_rows(jumping, np.arange(3), 0.0, 0.1, state)
+    assert np.all(status == Status.BRANCH_LOST)
+    assert len(calls) <= MAX_SUBSTEPS + 1  # bounded work
+
+
+def test_a_smooth_step_is_taken_in_one_solve():
+    from mbuq.kinematics.continuation import StepState, advance_rows
+
+    def exact(rows, t, start):  # u(t) = sin(t): the solve returns the path itself
+        u = np.full((rows.size, 1), np.sin(t))
+        ones = np.ones(rows.size)
+        return (np.full(rows.size, Status.OK, dtype=np.int8), u, np.cos(t) + 0 * u,
+                -np.sin(t) + 0 * u, ones.astype(np.int8), 0 * ones, ones)
+
+    state = StepState(np.zeros((2, 1)), np.ones((2, 1)), np.zeros((2, 1)),
+                      np.ones(2, dtype=np.int8))
+    status, end = advance_rows(exact, np.arange(2), 0.0, 0.05, state)
+    assert np.all(status == Status.OK)
+    assert np.allclose(end.u, np.sin(0.05))
