@@ -225,3 +225,20 @@ def test_a_smooth_step_is_taken_in_one_solve():
     status, end = advance_rows(exact, np.arange(2), 0.0, 0.05, state)
     assert np.all(status == Status.OK)
     assert np.allclose(end.u, np.sin(0.05))
+
+
+def test_a_sample_does_not_depend_on_the_samples_solved_with_it():
+    # Samples at the edge of assembly (L3 < 4 cannot turn the crank) need many sub-steps;
+    # they must not use up the budget of valid samples in the same batch.
+    problem = mbuq.loads(TOGGLE.format(L3="4.0", steps=2))
+    valid = np.tile(problem.nominal_parameters, (60, 1))
+    valid[:, 3] = 4.0005
+    failing = np.tile(problem.nominal_parameters, (40, 1))
+    failing[:, 3] = np.linspace(3.9999, 3.99999, 40)
+    for solver in (solve, solve_batch):
+        alone = solver(problem, valid)
+        mixed = solver(problem, np.vstack([valid, failing]))
+        assert np.all(alone.status == Status.OK)
+        assert np.all(mixed.status[:60] == Status.OK)
+        assert np.all(mixed.status[60:, -1] != Status.OK)
+        assert np.allclose(mixed.q[:60], alone.q, atol=1e-12)

@@ -288,3 +288,30 @@ def test_velocities_only_in_outputs():
             r"depend on velocities")
     refused(SNAPSHOT.replace("acceleration = -2.0", 'acceleration = "theta1_dot"'),
             r"coordinates.theta1.acceleration .*unknown symbol 'theta1_dot'")
+
+
+def test_an_output_undefined_at_rest_is_a_failure_not_a_traceback(tmp_path, capsys):
+    # The crank does not move (θ̇1 = 0): the ratio θ̇3/θ̇1 is undefined there.
+    from mbuq.cli import main
+
+    path = tmp_path / "rest.toml"
+    path.write_text("""
+[parameters]
+L0 = 5.0
+L1 = { distribution = "uniform", low = 1.8, high = 2.2 }
+L2 = 6.0
+L3 = 4.0
+[coordinates]
+theta1 = { driven = true, value = "60 deg" }
+theta2 = { guess = "20 deg" }
+theta3 = { guess = "65 deg" }
+[constraints]
+loop_x = "L1*cos(theta1) + L2*cos(theta2) - L3*cos(theta3) - L0"
+loop_y = "L1*sin(theta1) + L2*sin(theta2) - L3*sin(theta3)"
+[outputs]
+ratio = "theta3_dot/theta1_dot"
+""")
+    assert main(["check", str(path)]) == 3
+    assert main(["run", str(path)]) == 3
+    assert main(["run", str(path), "--method", "monte-carlo", "--samples", "50"]) == 3
+    assert "an output are not finite" in capsys.readouterr().err

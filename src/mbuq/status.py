@@ -23,7 +23,8 @@ class Status(enum.IntEnum):
         configuration, where velocities are not determined.
     INVALID_INPUT
         Parameters, driven values or the guess are not finite (e.g. a driven
-        expression such as ``asin(2)`` outside its domain).
+        expression such as ``asin(2)`` outside its domain), or an output is not finite
+        at a solved configuration (e.g. a ratio over a velocity that is zero).
     NON_PHYSICAL
         The parameters describe no physical system: the mass matrix is not
         positive definite along the motion (e.g. a normal mass gone negative).
@@ -52,7 +53,8 @@ _REASONS = {
     Status.NO_ASSEMBLY: "the mechanism cannot be assembled (no real solution found)",
     Status.SINGULAR: "singular configuration (Phi_u is singular, or det Phi_u changes sign "
                      "along the motion: a singular passage)",
-    Status.INVALID_INPUT: "parameters, driven values or guess are not finite",
+    Status.INVALID_INPUT: "parameters, driven values, guess or an output are not finite (an "
+                          "output may be undefined there, e.g. a ratio over a zero velocity)",
     Status.NON_PHYSICAL: "the mass matrix is not positive definite (unphysical parameters)",
     Status.BRANCH_LOST: "continuation lost the assembly branch (the solution jumped between "
                         "internal steps: a branch change or a winding)",

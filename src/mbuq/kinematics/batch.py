@@ -43,6 +43,7 @@ from .solver import (
     MAX_ITER,
     TOL,
     MotionStepper,
+    defined_outputs,
     motion_grid,
     output_levels,
     resolve_times,
@@ -212,7 +213,8 @@ class BatchSolver:
         sm = self.problem.symbolic
         r, n, n_o, k = sk.r, sk.n, sk.n_o, sk.k
         u_idx, v_idx = sm.u_index, sm.v_index
-        s = [c if _is_array(c) else float(c) for c in columns]
+        # numpy scalars, not Python floats: 0.0**-1 is inf (a failed sample), not an error.
+        s = [c if _is_array(c) else np.float64(c) for c in columns]
         times = np.atleast_1d(np.asarray(0.0 if times is None else times, dtype=float))
         n_t = times.size
         Q, QD, QDD = (np.full((n, n_t, size), np.nan) for _ in range(3))
@@ -230,7 +232,7 @@ class BatchSolver:
         for i, t in enumerate(internal):
             t = float(t)
             start = guess if i == 0 else march.start(t - float(internal[i - 1]))
-            drive = kern.drive.function(*s, t)
+            drive = [d if _is_array(d) else np.float64(d) for d in kern.drive.function(*s, t)]
             v, vd, vdd = drive[:r], drive[r:2 * r], drive[2 * r:]
             base = s + list(v) + list(vd)
             # Samples that go singular or non-finite carry NaN through the kernels (numpy
@@ -263,6 +265,9 @@ class BatchSolver:
             general = np.flatnonzero(~fast)
             if general.size:
                 march.fill_general(general, j, Q, QD, QDD, Z, ZD, ZDD, iterations)
+            status[j, (status[j] == Status.OK) & ~defined_outputs(self.problem, Z[:, j],
+                                                                  ZD[:, j], ZDD[:, j])] = \
+                Status.INVALID_INPUT
             failed = status[j] != Status.OK
             Q[:, j, failed], QD[:, j, failed], QDD[:, j, failed] = np.nan, np.nan, np.nan
             Z[:, j, failed], ZD[:, j, failed], ZDD[:, j, failed] = np.nan, np.nan, np.nan

@@ -62,8 +62,9 @@ PASSAGE_RESOLUTION = 1e-9
 FAILURE_HALVINGS = 12
 #: Halvings after which the predictor drops a term (see :func:`advance_rows`).
 PREDICTOR_HALVINGS = 4
-#: Solves (sub-steps) one internal step may take before what is still untrusted is
-#: reported (a path that needs more is at the edge of assembly or a singular point).
+#: Solves (sub-steps) one internal step may take per sample before what is still
+#: untrusted is reported (a path that needs more is at the edge of assembly or a
+#: singular point).
 MAX_SUBSTEPS = 128
 #: Internal steps per motion at most (the drive-based grid is capped, not refused: the
 #: corrector still checks every step).
@@ -196,13 +197,15 @@ def advance_rows(instant, rows: np.ndarray, t0: float, t1: float, state: StepSta
     end : StepState
         The configuration at ``t1`` (the last computed one where the status is not OK).
     """
-    budget = [MAX_SUBSTEPS]
-    return _advance((instant, patient or instant, budget), rows, t0, t1, state, tol, 0)
+    # Sub-steps are counted per sample, so that samples that need many (at the edge of
+    # assembly) never exhaust the budget of the others solved with them.
+    spent = np.zeros(int(rows.max(initial=-1)) + 1, dtype=np.int64)
+    return _advance((instant, patient or instant, spent), rows, t0, t1, state, tol, 0)
 
 
 def _advance(solvers, rows, t0, t1, state, tol, depth):
-    instant, patient, budget = solvers
-    budget[0] -= 1
+    instant, patient, spent = solvers
+    spent[rows] += 1
     h = t1 - t0
     # Deep in the halvings the start's rates are suspect (a toggle makes them huge): the
     # predictor drops its acceleration term, then its velocity term.
@@ -216,7 +219,7 @@ def _advance(solvers, rows, t0, t1, state, tol, depth):
     # likely the edge of assembly, which halving only approaches. Its last try has the
     # full iteration budget.
     final = ~good & ((depth >= MAX_HALVINGS) | (~ok & (depth >= FAILURE_HALVINGS))
-                     | (budget[0] <= 0))
+                     | (spent[rows] >= MAX_SUBSTEPS))
     last = np.flatnonzero(final & ~ok)
     if last.size and patient is not instant:
         again = patient(rows[last], t1, predicted[last])

@@ -35,7 +35,8 @@ from .continuation import (
 from .linalg import SINGULAR_TOL, hadamard_ratio, solve_stacked
 from .result import KinematicsResult, Status
 
-__all__ = ["solve", "solve_samples", "output_levels", "solve_instant", "solve_step",
+__all__ = ["solve", "solve_samples", "output_levels", "defined_outputs", "solve_instant",
+           "solve_step",
            "resolve_times", "motion_grid", "MotionStepper", "TOL",
            "MAX_ITER", "ASSEMBLY_TOL", "NEAR_SINGULAR"]
 
@@ -78,7 +79,7 @@ def solve(
     parameters : array_like, optional
         Parameter values (SI units), shape ``(m,)`` or ``(n, m)``, columns in
         ``problem.parameter_names`` order. Default: the nominal parameters.
-        (To start from random-variable samples use ``problem.solve(samples)``.)
+        (To start from random-variable samples use :func:`solve_samples`.)
     time : float or array_like, optional
         Time (s) or 1-D increasing time grid. Default: the problem's
         ``[motion]`` grid if it has one, else a single configuration at t = 0.
@@ -151,6 +152,10 @@ def solve(
             if idx.size:
                 z, zd, zdd = output_levels(kern, q[idx], qd[idx], qdd[idx], S[idx])
                 Z[idx, j], ZD[idx, j], ZDD[idx, j] = z, zd, zdd
+                undefined = idx[~defined_outputs(problem, z.T, zd.T, zdd.T)]
+                status[undefined, j] = Status.INVALID_INPUT
+                for A in (Q, QD, QDD, Z, ZD, ZDD):
+                    A[undefined, j] = np.nan
 
     def shape(a):
         a = a if timed else a[:, 0]
@@ -179,6 +184,18 @@ def resolve_times(problem, time) -> tuple[np.ndarray, bool]:
     if times.ndim != 1 or (times.size > 1 and np.any(np.diff(times) <= 0)):
         raise ValueError("time must be a number or a 1-D increasing array (s)")
     return times, timed
+
+
+def defined_outputs(problem, z, zd, zdd) -> np.ndarray:
+    """Whether every output is finite, per sample, from ``(n_o, B)`` levels; an output in
+    the velocities has no acceleration level (NaN by design). A solved configuration whose
+    output is undefined (a ratio over a velocity that is zero) is a failed sample."""
+    with np.errstate(invalid="ignore"):
+        ok = np.all(np.isfinite(z), axis=0) & np.all(np.isfinite(zd), axis=0)
+        rows = [o for o in range(z.shape[0]) if o not in problem.symbolic.velocity_outputs]
+        if rows:
+            ok &= np.all(np.isfinite(zdd[rows]), axis=0)
+    return ok
 
 
 def motion_grid(kern, S, times):
@@ -482,16 +499,19 @@ def _rows_finite(a: np.ndarray) -> np.ndarray:
 def output_levels(kern, q, qd, qdd, S):
     """Outputs ``Z = Ψ(q, q̇; s)``, ``Ż = Ψ_q q̇ + Ψ_q̇ q̈`` and ``Z̈ = Ψ_q q̈ + Ψ̇_q q̇`` for
     a batch ``(B, n)`` of coordinates and parameters ``S`` ``(B, m)``. Velocity outputs
-    (``kern.symbolic.velocity_outputs``) have no acceleration level: NaN in ``Z̈``."""
-    z = kern.outputs.numpy(q, qd, S)
-    jac = kern.outputs_q.numpy(q, qd, S)
-    zd = np.einsum("bon,bn->bo", jac, qd)
-    zdd = np.einsum("bon,bn->bo", jac, qdd) + kern.psi_gamma.numpy(q, qd, S)
-    velocity = list(kern.symbolic.velocity_outputs)
-    if velocity:
-        rates = kern.outputs_qd.numpy(q, qd, S)[:, velocity]
-        zd[:, velocity] += np.einsum("bon,bn->bo", rates, qdd)
-        zdd[:, velocity] = np.nan
+    (``kern.symbolic.velocity_outputs``) have no acceleration level: NaN in ``Z̈``.
+    An output undefined at a configuration (a ratio over a zero velocity) comes back
+    non-finite, without a warning: the solvers report it (:func:`defined_outputs`)."""
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        z = kern.outputs.numpy(q, qd, S)
+        jac = kern.outputs_q.numpy(q, qd, S)
+        zd = np.einsum("bon,bn->bo", jac, qd)
+        zdd = np.einsum("bon,bn->bo", jac, qdd) + kern.psi_gamma.numpy(q, qd, S)
+        velocity = list(kern.symbolic.velocity_outputs)
+        if velocity:
+            rates = kern.outputs_qd.numpy(q, qd, S)[:, velocity]
+            zd[:, velocity] += np.einsum("bon,bn->bo", rates, qdd)
+            zdd[:, velocity] = np.nan
     return z, zd, zdd
 
 
