@@ -28,12 +28,10 @@ from functools import cached_property
 import numpy as np
 
 from .continuation import (
-    SINGULAR_PASSAGE,
     WATCH,
     StepState,
     advance_rows,
-    minimum_conditioning,
-    passes_near_singular,
+    singular_passages,
     trusted,
 )
 from .linalg import SINGULAR_TOL, scaled_conditioning, solve_stacked
@@ -468,8 +466,11 @@ class _March:
             self._restart(stale[~fast_ok[stale]], t, self.last_good)
         self.late = np.zeros(0, dtype=np.int64)
         if i >= 2:
-            rows, where = self._passages(np.flatnonzero(was_alive), now,
-                                         internal, i)
+            times = tuple(float(internal[m]) for m in (i - 2, i - 1, i))
+            rows, where = singular_passages(
+                self.general.probe, np.flatnonzero(was_alive), times,
+                lambda r: (self.path[0][:, r].T, self.path[1][:, r].T, self.U[:, r].T),
+                (self.before, now, self.conditioning))
             late = (where <= float(internal[i - 1])) & (self.last_output == i - 1)
             self.late, self.pending[rows[~late]] = rows[late], True
         if at_output:
@@ -487,21 +488,6 @@ class _March:
         self._put(rows, u, ud, udd, sign, c)
         self.reported[rows] = st
         self.alive[rows] = st == Status.OK
-
-    def _passages(self, rows, now, internal, i):
-        """Mark singular passages around internal time ``i - 1`` (see MotionStepper)."""
-        at = rows[now[rows] <= SINGULAR_PASSAGE]  # singular on the grid itself
-        near = passes_near_singular(self.before[rows], now[rows], self.conditioning[rows])
-        rows = rows[near & ~(now[rows] <= SINGULAR_PASSAGE)]
-        if not rows.size:
-            return at, np.full(at.size, float(internal[i - 1]))
-        times = tuple(float(internal[m]) for m in (i - 2, i - 1, i))
-        path = (self.path[0][:, rows].T, self.path[1][:, rows].T, self.U[:, rows].T)
-        values = (self.before[rows], now[rows], self.conditioning[rows])
-        smallest, where = minimum_conditioning(self.general.probe, rows, times, path, values)
-        singular = smallest <= SINGULAR_PASSAGE
-        return (np.concatenate([at, rows[singular]]),
-                np.concatenate([np.full(at.size, times[1]), where[singular]]))
 
     def statuses(self) -> np.ndarray:
         """The statuses at an output time; clears what was reported for it."""

@@ -33,7 +33,8 @@ from .linalg import scaled_conditioning
 from .result import Status
 
 __all__ = ["internal_grid", "advance_rows", "trusted", "conditioning_sign",
-           "passes_near_singular", "minimum_conditioning", "StepState", "WATCH",
+           "passes_near_singular", "minimum_conditioning", "singular_passages", "StepState",
+           "WATCH",
            "SINGULAR_PASSAGE", "DRIVE_STEP", "PROBE_INTERVALS", "MOVE_STEP", "CORRECTION_RATIO",
            "MAX_CONTRACTION", "MAX_HALVINGS", "FAILURE_HALVINGS", "MAX_SUBSTEPS",
            "MAX_INTERNAL_STEPS"]
@@ -271,6 +272,41 @@ def passes_near_singular(before, now, after) -> np.ndarray:
     middle of three consecutive internal steps (``(B,)`` arrays)."""
     with np.errstate(invalid="ignore"):
         return (now < WATCH) & (now <= before) & (now <= after)
+
+
+def singular_passages(probe, rows: np.ndarray, times: tuple, path, values):
+    """The samples among ``rows`` with a singular passage between ``times[0]`` and
+    ``times[2]`` (three consecutive internal steps), and the passage times.
+
+    Parameters
+    ----------
+    probe : callable
+        As ``instant`` of :func:`advance_rows`, keeping nothing (off the path).
+    rows : ndarray of int
+        The samples solved at all three times.
+    times : tuple of float
+        ``(t_lo, t_mid, t_hi)`` (s).
+    path : callable
+        ``path(rows) -> (u_lo, u_mid, u_hi)``, the dependent coordinates ``(len(rows), k)``
+        of those samples at the three times.
+    values : tuple of ndarray
+        The scaled conditioning of the whole batch at the three times.
+
+    A sample is singular on the grid itself (conditioning at ``t_mid`` at most
+    :data:`SINGULAR_PASSAGE`), or where a local minimum below :data:`WATCH` at ``t_mid``
+    leads :func:`minimum_conditioning` below :data:`SINGULAR_PASSAGE`.
+    """
+    before, now, after = (v[rows] for v in values)
+    on_grid = now <= SINGULAR_PASSAGE
+    at = rows[on_grid]
+    near = passes_near_singular(before, now, after) & ~on_grid
+    if not np.any(near):
+        return at, np.full(at.size, times[1])
+    smallest, where = minimum_conditioning(probe, rows[near], times, path(rows[near]),
+                                           (before[near], now[near], after[near]))
+    singular = smallest <= SINGULAR_PASSAGE
+    return (np.concatenate([at, rows[near][singular]]),
+            np.concatenate([np.full(at.size, times[1]), where[singular]]))
 
 
 def minimum_conditioning(instant, rows, times, path, values) -> tuple:

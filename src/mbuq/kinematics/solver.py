@@ -24,13 +24,11 @@ import numpy as np
 
 from .continuation import (
     PROBE_INTERVALS,
-    SINGULAR_PASSAGE,
     StepState,
     advance_rows,
     conditioning_sign,
     internal_grid,
-    minimum_conditioning,
-    passes_near_singular,
+    singular_passages,
 )
 from .linalg import SINGULAR_TOL, hadamard_ratio, solve_stacked
 from .result import KinematicsResult, Status
@@ -357,8 +355,11 @@ class MotionStepper:
                 fresh[rows[bad]] = True
                 last_good[rows[~bad]] = end.u[~bad]
                 if i >= 2:
-                    passage, where = self._passages(rows, now, before, path, state.u,
-                                                    internal, i)
+                    times = tuple(float(internal[m]) for m in (i - 2, i - 1, i))
+                    passage, where = singular_passages(
+                        self.probe, rows, times,
+                        lambda r, back=path, u=state.u: (back[0][r], back[1][r], u[r]),
+                        (before, now, self.conditioning))
                     late = where <= t0 if held_at == i - 1 else np.zeros(where.size, bool)
                     _flag(held, passage[late])
                     pending[passage[~late]] = True
@@ -382,24 +383,6 @@ class MotionStepper:
                 fresh[:] = False
         if held is not None:
             yield held
-
-    def _passages(self, rows, now, before, path, u, internal, i):
-        """The samples among ``rows`` with a singular passage around internal time
-        ``i - 1``, and the passage times: ``now``, ``before`` are the conditioning there
-        and one step earlier, ``path`` the dependent coordinates two and one steps back,
-        ``u`` now."""
-        at = rows[now[rows] <= SINGULAR_PASSAGE]  # singular on the grid itself
-        near = passes_near_singular(before[rows], now[rows], self.conditioning[rows])
-        rows = rows[near & ~(now[rows] <= SINGULAR_PASSAGE)]
-        if not rows.size:
-            return at, np.full(at.size, float(internal[i - 1]))
-        times = tuple(float(internal[m]) for m in (i - 2, i - 1, i))
-        smallest, where = minimum_conditioning(
-            self.probe, rows, times, (path[0][rows], path[1][rows], u[rows]),
-            (before[rows], now[rows], self.conditioning[rows]))
-        singular = smallest <= SINGULAR_PASSAGE
-        return (np.concatenate([at, rows[singular]]),
-                np.concatenate([np.full(at.size, times[1]), where[singular]]))
 
     def _levels(self, alive, reported, pending):
         """``(status, q, qd, qdd, iterations)`` of the whole batch now."""
