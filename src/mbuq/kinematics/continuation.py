@@ -15,7 +15,12 @@ the solvers take internal steps:
   (``|u - u_pred| <= CORRECTION_RATIO |u - u_0|`` plus a rounding floor), the
   dependent coordinates moved by at most :data:`MOVE_STEP`, and ``det Φ_u`` kept its
   sign. An untrusted step is halved (:func:`advance_rows`), down to
-  :data:`MAX_HALVINGS` halvings.
+  :data:`MAX_HALVINGS` halvings and at most :data:`MAX_SUBSTEPS` solves per sample.
+* **Singular passages.** Where the scaled conditioning of Φ_u
+  (:func:`~mbuq.kinematics.linalg.scaled_conditioning`) has a local minimum below
+  :data:`WATCH` over three internal steps, a golden-section search on the path
+  (:func:`singular_passages`) looks for its smallest value; below
+  :data:`SINGULAR_PASSAGE` the passage is ``SINGULAR``.
 
 What cannot be trusted at the finest step is reported, never taken: a sign change of
 ``det Φ_u`` that persists as the step shrinks is a singular passage (status
@@ -34,10 +39,9 @@ from .result import Status
 
 __all__ = ["internal_grid", "advance_rows", "trusted", "conditioning_sign",
            "passes_near_singular", "minimum_conditioning", "singular_passages", "StepState",
-           "WATCH",
-           "SINGULAR_PASSAGE", "DRIVE_STEP", "PROBE_INTERVALS", "MOVE_STEP", "CORRECTION_RATIO",
-           "MAX_CONTRACTION", "MAX_HALVINGS", "FAILURE_HALVINGS", "MAX_SUBSTEPS",
-           "MAX_INTERNAL_STEPS"]
+           "WATCH", "SINGULAR_PASSAGE", "DRIVE_STEP", "PROBE_INTERVALS", "MOVE_STEP",
+           "CORRECTION_RATIO", "MAX_CONTRACTION", "MAX_HALVINGS", "FAILURE_HALVINGS",
+           "MAX_SUBSTEPS", "MAX_INTERNAL_STEPS"]
 
 #: Largest increment of a driven coordinate in one internal step (rad or m).
 DRIVE_STEP = 0.1
