@@ -53,7 +53,7 @@ def control_problem(loader, name: str, description: str) -> Problem:
     parameters, param_rvs = loader.parameters()
     random_variables += param_rvs
     names = _coordinates(loader)
-    velocities = _velocities(loader, names)
+    velocities = loader.velocities(names, "in [dynamics]")
     kinetic, potential, forces = _dynamics(loader, names)
     trajectory = _trajectory(loader, names)
     control = _control(loader, len(names))
@@ -99,18 +99,6 @@ def _coordinates(loader) -> list:
                                         "[trajectory] and the controller")
         loader.declare("coordinates", name)
     return list(raw)
-
-
-def _velocities(loader, names: list) -> list:
-    out = []
-    for name in names:
-        velocity = f"{name}_dot"
-        if velocity in loader.declared:
-            raise loader.err(f"{loader.declared[velocity]}.{velocity}", None,
-                             f"{velocity!r} is the velocity of coordinate {name!r} in [dynamics]; "
-                             "choose another name")
-        out.append(loader.declare("velocities", velocity))
-    return out
 
 
 def _expression(loader, key: str, value, allowed: tuple, time: bool, context: str):

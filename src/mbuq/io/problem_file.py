@@ -278,7 +278,7 @@ class _Loader:
         parameters, param_rvs = self.parameters()
         random_variables += param_rvs
         coordinates = self.coordinates()
-        self.velocities(coordinates)
+        self.velocities([c.name for c in coordinates])
         constraints = self.equations("constraints", "constraints")
         outputs = self.equations("outputs", "outputs")
         self.check_structure(coordinates, constraints)
@@ -451,16 +451,18 @@ class _Loader:
                 out.append(Coordinate(name, False, guess=guess))
         return out
 
-    def velocities(self, coordinates: list) -> None:
-        """Declare ``<coordinate>_dot`` for every coordinate: its velocity, usable in
-        ``[outputs]``; refuse a declared name that collides with one."""
-        for c in coordinates:
-            velocity = f"{c.name}_dot"
+    def velocities(self, names: list, usable: str = "usable in [outputs]") -> list:
+        """Declare ``<coordinate>_dot`` for every coordinate name: its velocity (``usable``
+        says where); refuse a declared name that collides with one. Returns the symbols."""
+        out = []
+        for name in names:
+            velocity = f"{name}_dot"
             if velocity in self.declared:
                 raise self.err(f"{self.declared[velocity]}.{velocity}", None,
-                               f"{velocity!r} is the velocity of coordinate {c.name!r} (usable "
-                               "in [outputs]); choose another name")
-            self.declare("velocities", velocity)
+                               f"{velocity!r} is the velocity of coordinate {name!r} "
+                               f"({usable}); choose another name")
+            out.append(self.declare("velocities", velocity))
+        return out
 
     def equations(self, section: str, context: str) -> list:
         raw = self.table(section)
