@@ -414,6 +414,12 @@ class _March:
         self.U[:, rows], self.UD[:, rows], self.UDD[:, rows] = u.T, ud.T, udd.T
         self.sign[rows], self.conditioning[rows] = sign, conditioning
 
+    def _accept(self, rows, u, ud, udd, sign, conditioning):
+        """Store the lean path's component-first values ``(k, size)`` of ``rows``."""
+        self.U[:, rows], self.UD[:, rows], self.UDD[:, rows] = \
+            u[:, rows], ud[:, rows], udd[:, rows]
+        self.sign[rows], self.conditioning[rows] = sign[rows], conditioning[rows]
+
     def start(self, h: float) -> np.ndarray:
         """The starting iterates ``(k, size)`` of the next step: the Taylor predictor,
         or for failed samples their last good configuration."""
@@ -444,10 +450,7 @@ class _March:
         if slow.size:
             st, end = advance_rows(self.general.step, slow, float(internal[i - 1]), t,
                                    self.state(slow), self.solver.tol, self.general.instant)
-        keep = np.flatnonzero(fast)
-        self.U[:, keep], self.UD[:, keep], self.UDD[:, keep] = \
-            u[:, keep], ud[:, keep], udd[:, keep]
-        self.sign[keep], self.conditioning[keep] = sign[keep], conditioning[keep]
+        self._accept(np.flatnonzero(fast), u, ud, udd, sign, conditioning)
         if slow.size:
             self._put(slow, end.u, end.ud, end.udd, end.sign,
                       self.general.conditioning[slow])
@@ -458,9 +461,7 @@ class _March:
         if at_output and self.restart:
             stale = np.flatnonzero(~was_alive & ~self.fresh)
             back = stale[fast_ok[stale]]
-            self.U[:, back], self.UD[:, back], self.UDD[:, back] = \
-                u[:, back], ud[:, back], udd[:, back]
-            self.sign[back], self.conditioning[back] = sign[back], conditioning[back]
+            self._accept(back, u, ud, udd, sign, conditioning)
             self.alive[back] = True
             fast[back] = True
             self._restart(stale[~fast_ok[stale]], t, self.last_good)

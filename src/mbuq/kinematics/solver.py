@@ -33,8 +33,7 @@ from .continuation import (
 from .linalg import SINGULAR_TOL, hadamard_ratio, solve_stacked
 from .result import KinematicsResult, Status
 
-__all__ = ["solve", "solve_samples", "output_levels", "defined_outputs", "solve_instant",
-           "solve_step",
+__all__ = ["solve", "solve_samples", "output_levels", "defined_outputs", "solve_step",
            "resolve_times", "motion_grid", "MotionStepper", "TOL",
            "MAX_ITER", "ASSEMBLY_TOL", "NEAR_SINGULAR"]
 
@@ -215,15 +214,10 @@ def motion_grid(kern, S, times):
     return internal_grid(times, fine, moves)
 
 
-def solve_instant(kern, S, t, u0, u_idx, v_idx, n, tol, max_iter, singular_tol, assembly_tol):
-    """All levels at one time for the whole batch; failed samples come back as NaN."""
-    return solve_step(kern, S, t, u0, u_idx, v_idx, n, tol, max_iter, singular_tol,
-                      assembly_tol)[:5]
-
-
 def solve_step(kern, S, t, u0, u_idx, v_idx, n, tol, max_iter, singular_tol, assembly_tol):
-    """:func:`solve_instant` and what continuation checks: ``(status, iterations, q, qd,
-    qdd, sign, contraction, conditioning)``, with ``sign`` the sign of det Φ_u at the
+    """All levels at one time for the whole batch (failed samples come back as NaN) and
+    what continuation checks: ``(status, iterations, q, qd, qdd, sign, contraction,
+    conditioning)``, with ``sign`` the sign of det Φ_u at the
     solution, ``contraction`` Newton's ratio of its second update to its first and
     ``conditioning`` :func:`~mbuq.kinematics.linalg.scaled_conditioning` (NaN where the
     solve failed). ``t`` is a time (s) or one per sample."""
@@ -294,18 +288,16 @@ class MotionStepper:
         self.q, self.qd, self.qdd = (np.full((batch, n), np.nan) for _ in range(3))
         self.iterations = np.zeros(batch, dtype=np.int32)
         self.conditioning = np.full(batch, np.nan)
-        self.continuing = False  # solves are continuation steps (see STEP_ITERATIONS)
 
-    def instant(self, rows, t, start, keep: bool = True):
-        """Solve ``rows`` at ``t`` from ``start``; keeps the full coordinates per row."""
+    def instant(self, rows, t, start, keep: bool = True, budget: int | None = None):
+        """Solve ``rows`` at ``t`` from ``start`` with at most ``budget`` Newton iterations
+        (default: the solver's); keeps the full coordinates per row unless ``keep`` is
+        False."""
         tol, max_iter, singular_tol, assembly_tol = self.options
-        if self.continuing:
-            # A continuation step starts close to the path: Newton converges fast or the
-            # step is too long (and is halved).
-            max_iter = min(max_iter, STEP_ITERATIONS)
         st, it, q, qd, qdd, sign, contraction, c = solve_step(
             self.kern, self.S[rows], t, start, self.u_idx, self.v_idx, self.n, tol,
-            max_iter, singular_tol, assembly_tol)
+            max_iter if budget is None else min(max_iter, budget), singular_tol,
+            assembly_tol)
         if keep:
             self.q[rows], self.qd[rows], self.qdd[rows] = q, qd, qdd
             self.iterations[rows], self.conditioning[rows] = it, c
@@ -313,12 +305,9 @@ class MotionStepper:
         return st, q[:, u], qd[:, u], qdd[:, u], sign, contraction, c
 
     def step(self, rows, t, start):
-        """:meth:`instant` as a continuation step (a smaller iteration budget)."""
-        self.continuing = True
-        try:
-            return self.instant(rows, t, start)
-        finally:
-            self.continuing = False
+        """:meth:`instant` as a continuation step: it starts close to the path, so Newton
+        converges fast or the step is too long (and is halved)."""
+        return self.instant(rows, t, start, budget=STEP_ITERATIONS)
 
     def probe(self, rows, t, start):
         """:meth:`instant` without keeping anything (searches off the path)."""
