@@ -120,7 +120,7 @@ def test_multiline_energies():
      "c.toml: dynamics.kinetic = 'l**2*m*theta_dot**4/2': the mass matrix ∂²T/∂q̇² depends on "
      "['theta_dot']"),
     ('kinetic = "m*l**2/2*theta_dot**2"', 'kinetic = "0*theta_dot"',
-     "c.toml: dynamics.kinetic: the mass matrix ∂²T/∂q̇² is not positive definite"),
+     "c.toml: dynamics.kinetic: the mass matrix is not positive definite"),
     ('kinetic = "m*l**2/2*theta_dot**2"\n', "", "the kinetic energy 'kinetic' is required"),
     ('forces = { theta = "-b*theta_dot" }', 'forces = { phi = "-b*phi_dot" }',
      "c.toml: dynamics.forces.phi: unknown coordinate; expected one of ['theta']"),

@@ -22,6 +22,7 @@ from .dynamics import simulate
 from .engine import DEFAULT_METHOD, METHODS, propagate
 from .engine.budget import LongRunWarning
 from .engine.methods import accepts
+from .engine.model import model_for
 from .errors import MbuqError
 from .io import load
 from .io.atomic import check_output_path, write_atomically
@@ -34,7 +35,9 @@ from .report.summary import (
     describe_closed_loop,
     describe_control,
     describe_derivation,
+    describe_frames,
     describe_problem,
+    describe_robot,
     describe_solution,
 )
 from .report.tables import format_result
@@ -100,6 +103,8 @@ def _cmd_check(args) -> int:
     problem = load(args.file)
     if problem.is_control:
         return _check_control(problem, args)
+    if problem.kind == "robot":
+        return _check_robot(problem, args)
     result = solve_samples(problem)
     if args.json:
         print(json.dumps(result.to_dict(), indent=1))
@@ -123,6 +128,27 @@ def _cmd_check(args) -> int:
                            zip(problem.parameter_names, problem.nominal_parameters))
         print(f"mbuq: error: the nominal solution fails{when}: {reason} "
               f"({result.failures}); nominal parameters: {values}", file=sys.stderr)
+        return EXIT_FAILED
+    return EXIT_OK
+
+
+def _check_robot(problem, args) -> int:
+    model = model_for(problem)
+    model.prepare()
+    solution = model.solve(problem.nominal_random[:, None])
+    if args.json:
+        times = None if model.times is None else model.times.tolist()
+        print(json.dumps({"time": times, "quantities": list(model.quantities),
+                          **{level: solution.values[level][..., 0].tolist()
+                             for level in model.levels}}, indent=1))
+    else:
+        print(describe_problem(problem))
+        print()
+        print(describe_robot(problem))
+        print()
+        print(describe_frames(model, solution))
+    if np.any(solution.status != Status.OK):
+        print("mbuq: error: the nominal frames are not finite", file=sys.stderr)
         return EXIT_FAILED
     return EXIT_OK
 

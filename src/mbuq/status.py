@@ -55,7 +55,8 @@ _REASONS = {
                      "along the motion: a singular passage)",
     Status.INVALID_INPUT: "parameters, driven values, guess or an output are not finite (an "
                           "output may be undefined there, e.g. a ratio over a zero velocity)",
-    Status.NON_PHYSICAL: "the mass matrix is not positive definite (unphysical parameters)",
+    Status.NON_PHYSICAL: "unphysical parameters (the mass matrix is not positive definite, or "
+                         "a link's mass or inertia is not physical)",
     Status.BRANCH_LOST: "continuation lost the assembly branch (the solution jumped between "
                         "internal steps: a branch change or a winding)",
 }

@@ -46,7 +46,19 @@ def mass_positive_definite(problem, parameters: np.ndarray) -> np.ndarray:
     ndarray of bool, shape (n_t, B)
     """
     model = problem.dynamics_model
-    q_d = model.desired(problem.control.time)[:, 0]                         # (T, n)
+    times = problem.control.time
+    # A robot's mass matrix is positive definite everywhere when its bodies' inertias are:
+    # only the other parameter sets need M along the motion.
+    certain = model.mass_certainly_positive_definite(parameters)
+    out = np.ones((times.size, parameters.shape[0]), dtype=bool)
+    if not np.all(certain):
+        out[:, ~certain] = _evaluated(model, times, parameters[~certain])
+    return out
+
+
+def _evaluated(model, times, parameters: np.ndarray) -> np.ndarray:
+    """M(q_d(t); s) positive definite, by evaluating it: ``(n_t, B)``."""
+    q_d = model.desired(times)[:, 0]                                         # (T, n)
     mass = model.mass.numpy(q_d[None, :, :], parameters[:, None, :])        # (B, T, n, n)
     # M is symmetric by construction (the Hessian of the kinetic energy in q̇); both
     # factorizations below read its lower triangle only.

@@ -43,18 +43,31 @@ def refuse_control_sections(loader) -> None:
 
 def control_problem(loader, name: str, description: str) -> Problem:
     """Read a control problem with ``loader`` (a ``_Loader``); see the module docstring."""
+    random_variables = loader.germs()
+    parameters, param_rvs = loader.parameters()
+    return control_problem_from(loader, name, description, parameters,
+                                random_variables + param_rvs)
+
+
+def control_problem_from(loader, name: str, description: str, parameters: list,
+                         random_variables: list, robot=None) -> Problem:
+    """The control problem of ``loader``'s file, its parameters already read; with a
+    ``robot`` (:class:`~mbuq.model.robot_spec.RobotSpec`) the dynamics are its URDF's,
+    and ``[dynamics]`` may give only ``forces``."""
     for section, reason in _KINEMATIC_ONLY.items():
         if section in loader.data:
             raise loader.err(f"[{section}]", None, reason)
-    for section in ("dynamics",) + CONTROL_SECTIONS:
+    required = CONTROL_SECTIONS if robot is not None else ("dynamics",) + CONTROL_SECTIONS
+    for section in required:
         loader.table(section, required=True)
 
-    random_variables = loader.germs()
-    parameters, param_rvs = loader.parameters()
-    random_variables += param_rvs
     names = _coordinates(loader)
     velocities = loader.velocities(names, "in [dynamics]")
-    kinetic, potential, forces = _dynamics(loader, names)
+    if robot is None:
+        kinetic, potential, forces = _dynamics(loader, names)
+    else:
+        _robot_coordinates(loader, names, robot.description)
+        kinetic, potential, forces = None, None, _forces(loader, names, robot_only=True)
     trajectory = _trajectory(loader, names)
     control = _control(loader, len(names))
     t = loader.symbols["t"]
@@ -78,6 +91,7 @@ def control_problem(loader, name: str, description: str) -> Problem:
         dynamics=Dynamics(kinetic, potential, tuple(forces), tuple(velocities),
                           tuple(trajectory)),
         control=control,
+        robot=robot,
     )
     _check_mass_matrix(loader, problem)
     return problem
@@ -124,6 +138,32 @@ def _dynamics(loader, names: list):
                           "the kinetic energy")
     potential = _expression(loader, "dynamics.potential", raw.get("potential", 0),
                             ("coordinates", "parameters"), False, "the potential energy")
+    return kinetic, potential, _forces(loader, names)
+
+
+def _robot_coordinates(loader, names: list, robot) -> None:
+    """The coordinates of a robot control problem are its movable joints, all of them."""
+    joints = list(robot.coordinate_names)
+    unknown = [n for n in names if n not in joints]
+    if unknown:
+        raise loader.err(f"coordinates.{unknown[0]}", None,
+                         f"not a movable joint of {robot.source}; joints: {joints}")
+    missing = [n for n in joints if n not in names]
+    if missing:
+        raise loader.err("[coordinates]", None, f"joint(s) {missing} of {robot.source} are "
+                         "missing; list every movable joint as joint = {}")
+
+
+def _forces(loader, names: list, robot_only: bool = False) -> list:
+    """``[dynamics] forces`` (friction), one expression per coordinate (0 if not given);
+    for a robot, the only key ``[dynamics]`` may have."""
+    raw = loader.table("dynamics")
+    if robot_only:
+        extra = [k for k in raw if k != "forces"]
+        if extra:
+            raise loader.err(f"dynamics.{extra[0]}", None,
+                             "a robot's kinetic and potential energies come from its URDF; "
+                             "[dynamics] may only give 'forces' (friction)")
     forces_raw = raw.get("forces", {})
     if not isinstance(forces_raw, dict):
         raise loader.err("dynamics.forces", forces_raw,
@@ -141,7 +181,7 @@ def _dynamics(loader, names: list):
                                       "generalized forces"))
         else:
             forces.append(sympy.Integer(0))
-    return kinetic, potential, forces
+    return forces
 
 
 def _trajectory(loader, names: list) -> list:
@@ -222,19 +262,24 @@ def _check_mass_matrix(loader, problem: Problem) -> None:
         raise loader.err("dynamics.kinetic", str(problem.dynamics.kinetic),
                          f"the mass matrix ∂²T/∂q̇² depends on {[str(v) for v in velocity]}; "
                          "the kinetic energy must be quadratic in the velocities")
+    key = "dynamics.kinetic" if problem.robot is None else "robot.urdf"
+    nominal = problem.nominal_parameters
+    wrong = model.violations(nominal[None, :])[0]
+    if wrong:
+        raise loader.err(key, None, f"unphysical at the nominal parameters: {'; '.join(wrong)}")
     times = problem.control.time
     q_d = model.desired(times)[:, 0]
-    mass = model.mass.numpy(q_d, problem.nominal_parameters)
+    mass = model.mass.numpy(q_d, nominal)
     if not np.all(np.isfinite(mass)):
         bad = int(np.flatnonzero(~np.isfinite(mass).all(axis=(1, 2)))[0])
-        raise loader.err("dynamics.kinetic", None, f"the mass matrix is not finite at "
-                                                   f"t={times[bad]:g} s on the trajectory")
+        raise loader.err(key, None, f"the mass matrix is not finite at "
+                                    f"t={times[bad]:g} s on the trajectory")
     eig = np.linalg.eigvalsh(0.5 * (mass + np.swapaxes(mass, 1, 2)))
     bad = np.flatnonzero(eig.min(axis=1) <= 1e-12 * np.maximum(eig.max(axis=1), 1.0))
     if bad.size:
         k = int(bad[0])
         shown = ", ".join(f"{c}={v:.6g}" for c, v in zip(problem.coordinate_names, q_d[k]))
-        raise loader.err("dynamics.kinetic", None,
-                         "the mass matrix ∂²T/∂q̇² is not positive definite at the nominal "
+        raise loader.err(key, None,
+                         "the mass matrix is not positive definite at the nominal "
                          f"parameters on the trajectory, t={times[k]:g} s ({shown}); every "
                          "coordinate must carry inertia")

@@ -40,6 +40,7 @@ from ..model.problem import (
 )
 from ..pce.distributions import Normal, Uniform, distribution_from_dict
 from .control_file import control_problem, refuse_control_sections
+from .robot_file import robot_problem
 
 __all__ = ["load", "loads", "SECTIONS"]
 
@@ -59,6 +60,8 @@ SECTIONS = (
     "trajectory",
     "control",
     "time",
+    # robots (mbuq.io.robot_file)
+    "robot",
 )
 
 _GERM_SHORTHANDS = {"uniform": lambda: Uniform(-1.0, 1.0), "normal": lambda: Normal(0.0, 1.0)}
@@ -201,6 +204,7 @@ class _Loader:
             "coordinates": f"{context} may not depend on coordinates",
             "velocities": f"{context} may not depend on velocities",
             "parameters": f"{context} may not depend on parameters",
+            "robot": "URDF quantities are not names of expressions",
         }
         out = {n: reasons[s] for n, s in self.declared.items() if s not in allowed}
         if not time:
@@ -210,9 +214,10 @@ class _Loader:
                         else "the time t is only defined when the file has a [motion] section")
         return out
 
-    def constant(self, key: str, value) -> float:
-        """A number, or a constant expression such as ``"30 deg"`` or ``"pi/6"``."""
-        expr = parse_value(value, {}, where=self.where(key))
+    def constant(self, key: str, value, names=None) -> float:
+        """A number, or a constant expression such as ``"30 deg"`` or ``"pi/6"``
+        (``names``: named numbers it may use, ``{name: sympy.Float}``)."""
+        expr = parse_value(value, names or {}, where=self.where(key))
         if expr.free_symbols:
             raise self.err(key, value, "expected a constant")
         number = numeric_value(expr)
@@ -220,13 +225,13 @@ class _Loader:
             raise self.err(key, value, "expected a finite real number")
         return number
 
-    def distribution(self, key: str, spec: dict):
+    def distribution(self, key: str, spec: dict, names=None):
         numbers = {}
         for k, v in spec.items():
             if k == "distribution":
                 numbers[k] = v
             else:
-                numbers[k] = self.constant(f"{key}.{k}", v)
+                numbers[k] = self.constant(f"{key}.{k}", v, names)
         for k in _SHAPE_KEYS.get(numbers.get("distribution"), ()):
             if k in numbers and abs(numbers[k]) > MAX_SHAPE:
                 raise self.err(f"{key}.{k}", spec[k],
@@ -270,6 +275,8 @@ class _Loader:
         description = self.data.get("description", "")
         if not isinstance(description, str):
             raise self.err("description", description, "expected a string")
+        if "robot" in self.data:
+            return robot_problem(self, name, description)
         if "dynamics" in self.data:
             return control_problem(self, name, description)
         refuse_control_sections(self)

@@ -219,6 +219,20 @@ class DynamicsModel:
         times = np.asarray(times, dtype=float)
         return self.trajectory.numpy(times)
 
+    def admissible(self, parameters: np.ndarray) -> np.ndarray:
+        """Whether each parameter set (rows of ``parameters``) describes a physical
+        plant beyond its mass matrix; energies carry no more: always, ``(B,)``."""
+        return np.ones(np.atleast_2d(parameters).shape[0], dtype=bool)
+
+    def mass_certainly_positive_definite(self, parameters: np.ndarray) -> np.ndarray:
+        """Whether M is known positive definite at every q without evaluating it, per
+        parameter set: an energy carries no such certificate (all False), ``(B,)``."""
+        return np.zeros(np.atleast_2d(parameters).shape[0], dtype=bool)
+
+    def violations(self, parameters: np.ndarray) -> list:
+        """What is unphysical in each parameter set beyond the mass matrix: nothing."""
+        return [[] for _ in range(np.atleast_2d(parameters).shape[0])]
+
     def prepare(self) -> None:
         """Generate every kernel now (so that timings exclude code generation)."""
         for kernel in (self.mass, self.bias, self.trajectory):

@@ -70,6 +70,7 @@ integers numpy would refuse them in ``np.sin`` and ``np.exp``.
 
 from __future__ import annotations
 
+import re
 from functools import cached_property
 
 import numpy as np
@@ -132,8 +133,10 @@ class Kernel:
         if self.assignments:
             lines = []
             for symbol, e in self.assignments:
-                # Fresh names: a parameter named like a numpy function must not shadow it.
-                target = sympy.Dummy(f"{symbol.name}")
+                # Fresh names: a parameter named like a numpy function must not shadow it;
+                # and only letters, digits and _ of it (a robot's quantity is named by
+                # its URDF key, which may hold any character), never the text itself.
+                target = sympy.Dummy(_code_name(symbol.name))
                 lines.append((target, float_literals(e).xreplace(rename)))
                 rename[symbol] = target
             entries = [e.xreplace(rename) for e in self._entries]
@@ -208,6 +211,13 @@ class Kernel:
     def __repr__(self) -> str:
         names = ", ".join(g for g, _ in self.groups)
         return f"Kernel({self.name}({names}) -> shape {self.shape})"
+
+
+def _code_name(name: str) -> str:
+    """``name`` reduced to an ASCII identifier's characters, for a generated variable
+    (sympy appends a unique number to a Dummy's name)."""
+    safe = re.sub(r"[^A-Za-z0-9_]", "_", name)
+    return safe if safe[:1].isalpha() else f"v_{safe}"
 
 
 #: Kernels of Ψ in ``(q, s)`` only: undefined when some output uses velocities.

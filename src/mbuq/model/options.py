@@ -24,7 +24,7 @@ __all__ = ["Option", "OPTIONS", "ANALYSIS_KEYS", "METHOD_NAMES", "KINDS", "METHO
 #: The propagation methods, by name (the engine's registry implements each).
 METHOD_NAMES = ("galerkin", "projected-newton", "nisp", "regression", "monte-carlo")
 #: The problem kinds (``Problem.kind``), each propagated by one model of ``mbuq.models``.
-KINDS = ("kinematic", "control")
+KINDS = ("kinematic", "control", "robot")
 #: Methods that apply to some kinds only (the models' intrusive schemes; tested to agree).
 METHOD_KINDS = {"projected-newton": ("kinematic",)}
 #: PCE order when neither the call nor the file gives one.

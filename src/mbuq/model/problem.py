@@ -29,6 +29,8 @@ import sympy
 from ..pce.distributions import Distribution
 from .dynamics import DynamicsModel
 from .kernels import KernelSet
+from .robot_dynamics import RobotDynamicsModel
+from .robot_spec import RobotKernels
 from .symbolic import SymbolicModel
 
 __all__ = ["Problem", "Parameter", "RandomVariable", "Coordinate", "Equation", "TimeGrid"]
@@ -153,6 +155,9 @@ class Problem:
     #: Control problems only: the controller and time grid
     #: (:class:`~mbuq.model.dynamics.ControlSpec`).
     control: object = None
+    #: Problems with a ``[robot]`` section: the URDF and its uncertain quantities
+    #: (:class:`~mbuq.model.robot_spec.RobotSpec`).
+    robot: object = None
 
     # -- names and sizes ------------------------------------------------------
     @property
@@ -219,9 +224,13 @@ class Problem:
 
     @property
     def kind(self) -> str:
-        """``"control"`` (a computed-torque closed loop, the file has ``[dynamics]``) or
-        ``"kinematic"``: which model of :mod:`mbuq.models` propagates it."""
-        return "control" if self.is_control else "kinematic"
+        """Which model of :mod:`mbuq.models` propagates it: ``"control"`` (a
+        computed-torque closed loop: the file has ``[dynamics]`` or, with a robot,
+        ``[control]``), ``"robot"`` (the frames of a URDF robot along driven joint
+        motions) or ``"kinematic"``."""
+        if self.is_control:
+            return "control"
+        return "kinematic" if self.robot is None else "robot"
 
     # -- parameters as functions of the random variables ----------------------
     @property
@@ -275,13 +284,20 @@ class Problem:
         control problems only."""
         if self.dynamics is None:
             raise AttributeError(f"problem {self.name!r} has no [dynamics]: not a control problem")
-        return DynamicsModel(self)
+        return DynamicsModel(self) if self.robot is None else RobotDynamicsModel(self)
+
+    @cached_property
+    def robot_kernels(self):
+        """The kernels of a robot problem (:class:`mbuq.model.robot_spec.RobotKernels`)."""
+        if self.robot is None:
+            raise AttributeError(f"problem {self.name!r} has no [robot] section")
+        return RobotKernels(self)
 
     def __getstate__(self):
         # The derived caches (sympy matrices, generated functions) are rebuilt where the
         # problem is unpickled (a Dask worker), not shipped.
         return {k: v for k, v in self.__dict__.items()
-                if k not in ("symbolic", "kernels", "dynamics_model")}
+                if k not in ("symbolic", "kernels", "dynamics_model", "robot_kernels")}
 
     def __repr__(self) -> str:
         return (

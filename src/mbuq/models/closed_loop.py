@@ -100,9 +100,17 @@ class ComputedTorqueLoop(Model):
         return Solution(None, self._status(parameters))
 
     def _status(self, parameters) -> np.ndarray:
-        """``(n_t, B)`` statuses: NON_PHYSICAL where M(q_d; s) is not positive definite."""
+        """``(n_t, B)`` statuses: NON_PHYSICAL where M(q_d; s) is not positive definite, or
+        where the plant is unphysical otherwise (a robot link's inertia: at every time)."""
         ok = mass_positive_definite(self.problem, parameters)
+        ok &= self.problem.dynamics_model.admissible(parameters)[None, :]
         return np.where(ok, Status.OK, Status.NON_PHYSICAL).astype(np.int8)
+
+    def describe(self, x) -> list:
+        lines = super().describe(x)
+        parameters = self.problem.parameter_values(np.asarray(x, dtype=float).T)
+        return [line + why for line, why in
+                zip(lines, self.problem.dynamics_model.violations(parameters))]
 
     def solve(self, x) -> Solution:
         problem = self.problem

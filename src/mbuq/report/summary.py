@@ -8,7 +8,7 @@ import sympy
 from ..status import Status
 
 __all__ = ["describe_problem", "describe_derivation", "describe_solution", "describe_control",
-           "describe_closed_loop"]
+           "describe_closed_loop", "describe_robot", "describe_frames"]
 
 
 def _num(x) -> str:
@@ -145,15 +145,65 @@ def describe_solution(result, index=0) -> str:
     return "\n".join(lines)
 
 
+def describe_robot(problem) -> str:
+    """The URDF of a robot problem: joints, frames, uncertain quantities, payload, gravity."""
+    spec = problem.robot
+    robot = spec.description
+    lines = [f"Robot {robot.name!r} from {robot.source}: root link {robot.root!r}, "
+             f"{len(robot.movable_joints)} movable joints (base to tip):"]
+    for joint in robot.movable_joints:
+        axis = ", ".join(_num(a) for a in joint.axis)
+        lines.append(f"  {joint.name}: {joint.type}, axis [{axis}], {joint.parent} -> "
+                     f"{joint.child}")
+    fixed = [j.name for j in robot.joints if not j.movable]
+    if fixed:
+        lines.append(f"  fixed joints (merged): {', '.join(fixed)}")
+    if spec.quantities:
+        lines.append("Uncertain URDF quantities (URDF value -> parameter):")
+        lines += [f"  {key}: {_num(robot.nominal(key))} -> {key}" for key in spec.quantities]
+    for payload in spec.payloads:
+        com = ", ".join(_expr(c) for c in payload.com)
+        lines.append(f"Payload on {payload.link}: mass {_expr(payload.mass)} kg at [{com}] m")
+    lines.append(f"Gravity: [{', '.join(_num(g) for g in spec.gravity)}] m/s² (root frame)")
+    if spec.frames:
+        lines.append(f"Frames reported: {', '.join(spec.frames)} (outputs "
+                     f"{', '.join(spec.output_names)})")
+    return "\n".join(lines)
+
+
+def describe_frames(model, solution) -> str:
+    """Nominal frame outputs of a robot problem at the first and last time points."""
+    names = model.quantities
+    lines = ["Nominal solution (SI units: m, m/s, m/s²; rad, rad/s, rad/s²):",
+             f"  {'name':<24} {'t':>8} {'position':>16} {'velocity':>16} "
+             f"{'acceleration':>16}"]
+    times = np.zeros(1) if model.times is None else model.times
+    for j in sorted({0, times.size - 1}):
+        for i, name in enumerate(names):
+            row = [_num(solution.values[level][i, j, 0]) for level in model.levels]
+            lines.append(f"  {name:<24} {_num(times[j]):>8} {row[0]:>16} {row[1]:>16} "
+                         f"{row[2]:>16}")
+    return "\n".join(lines)
+
+
 def describe_control(problem) -> str:
     """Equations of motion M(q) q̈ + N(q, q̇) = f and the controller of a control problem."""
     model = problem.dynamics_model
     control = problem.control
     names = problem.coordinate_names
-    lines = ["Equations of motion M(q) q'' + N(q, q') = f (Lagrange), q' written <name>_dot:"]
-    lines += _matrix("M", model.mass_matrix, names, names)
-    lines.append("  N:")
-    lines += [f"    [{r}] = {_expr(model.bias_vector[i])}" for i, r in enumerate(names)]
+    if problem.robot is not None:
+        lines = [describe_robot(problem), "",
+                 "Equations of motion M(q) q'' + N(q, q') = f from the URDF (M by the "
+                 "composite-rigid-body algorithm, N by recursive Newton-Euler)."]
+        if any(f != 0 for f in problem.dynamics.forces):
+            lines.append("  friction Q (N = N_URDF - Q): " + ", ".join(
+                f"{n}: {_expr(f)}" for n, f in zip(names, problem.dynamics.forces)))
+    else:
+        lines = ["Equations of motion M(q) q'' + N(q, q') = f (Lagrange), q' written "
+                 "<name>_dot:"]
+        lines += _matrix("M", model.mass_matrix, names, names)
+        lines.append("  N:")
+        lines += [f"    [{r}] = {_expr(model.bias_vector[i])}" for i, r in enumerate(names)]
     lines.append("")
     lines.append(f"Controller: {control.law}, f = M(q)(q_d'' - w) + N(q, q'), "
                  "w = -Kd e' - Kp e" + (" - Ki int(e)" if control.integral else "")

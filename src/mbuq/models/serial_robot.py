@@ -1,0 +1,148 @@
+"""The model of a URDF robot's kinematics for the propagation engine.
+
+Every movable joint is driven (``[coordinates]`` gives q(t; s)), so the frames
+are explicit functions of the random variables: a solve evaluates the drive
+and the frame kernels of :class:`~mbuq.model.robot_spec.RobotKernels` on the
+whole batch at every output time, with no Newton iteration and no
+continuation. The quantities are, as for any kinematic chain, the joints whose
+motion depends on a random variable (an encoder offset) and then the outputs
+``<frame>_x, _y, _z`` (and ``_roll, _pitch, _yaw``), at the levels position,
+velocity and acceleration (time derivatives along the motion).
+
+The intrusive scheme ``galerkin`` evaluates the same straight-line programs on
+polynomial-chaos numbers (:mod:`mbuq.pce.algebra`): the parameters' expansions
+go through the drive and the frame recursions operation by operation, sums
+exactly, products of random values as Galerkin products (the projection of the
+product of the truncated expansions), sin and cos of a random joint angle by
+pseudo-spectral projection. Every time point is one axis of the coefficient
+arrays, so a whole motion is one pass through the program (thesis ch. 3: the
+intrusive kinematics of an open chain).
+"""
+
+from __future__ import annotations
+
+from functools import cached_property
+
+import numpy as np
+
+from ..engine.model import Model, Solution, register_model
+from ..model.quantities import QuantitySet
+from ..pce import PolynomialChaos
+from ..status import Status
+from .kinematic_chain import KINEMATIC_LEVELS
+
+__all__ = ["SerialRobot", "ROBOT_BATCH_POINTS"]
+
+#: Samples × time points evaluated together. The frame kernel keeps every intermediate
+#: of its program alive until it returns (a few hundred arrays for a 6-axis arm), so
+#: batches stay near the L2 cache rather than at the kinematic chain's 2^19.
+ROBOT_BATCH_POINTS = 2**14
+
+
+@register_model
+class SerialRobot(Model):
+    """The frames of a serial URDF robot along driven joint motions, with uncertain
+    URDF quantities.
+
+    Parameters
+    ----------
+    problem : mbuq.model.Problem
+        A problem of kind ``"robot"`` (a file with ``[robot]`` and no ``[control]``).
+    """
+
+    kind = "robot"
+    options = ()
+    intrusive = {"galerkin": ()}
+    levels = KINEMATIC_LEVELS
+
+    def __init__(self, problem):
+        super().__init__(problem)
+        self.random_variables = problem.random_variable_names
+        self.distributions = problem.distributions
+        self.times = problem.time
+
+    @cached_property
+    def quantity_set(self) -> QuantitySet:
+        """The random driven joints (the problem has no [outputs] of its own)."""
+        return QuantitySet.of(self.problem)
+
+    @property
+    def quantities(self) -> tuple:
+        return self.quantity_set.names + self.problem.robot.output_names
+
+    def batch_size(self) -> int:
+        return max(16, ROBOT_BATCH_POINTS // self.n_times)
+
+    def prepare(self) -> None:
+        kernels = self.problem.kernels
+        kernels.parameters.generate()
+        kernels.drive.generate()
+        self.problem.robot_kernels.frames.generate()
+        _ = self.quantity_set
+
+    def screen(self, x) -> Solution:
+        """Statuses only: the frames' positions, velocities and accelerations are finite
+        wherever the parameters and the joint motions are (sums and products of them and
+        of sines and cosines), so only those are evaluated; orientations (whose rates
+        divide by cos(pitch)) need the full solve."""
+        if self.problem.robot.orientation:
+            return Solution(None, self.solve(x).status)
+        parameters, drive = self._drive(x)
+        finite = np.all(np.isfinite(drive), axis=(2, 3))
+        return Solution(None, np.where(finite.T, Status.OK, Status.INVALID_INPUT)
+                        .astype(np.int8))
+
+    def _drive(self, x) -> tuple:
+        """Parameters ``(B, m)`` and the joint motions ``(B, n_t, 3, n)`` at ``x``."""
+        problem = self.problem
+        parameters = problem.kernels.parameters.numpy(np.asarray(x, dtype=float).T)
+        times = np.zeros(1) if self.times is None else self.times
+        with np.errstate(all="ignore"):
+            drive = problem.kernels.drive.numpy(parameters[:, None, :], times[None, :])
+        return parameters, drive
+
+    def solve(self, x) -> Solution:
+        problem = self.problem
+        parameters, drive = self._drive(x)
+        with np.errstate(all="ignore"):
+            q, qd, qdd = drive[:, :, 0], drive[:, :, 1], drive[:, :, 2]           # (B, T, n)
+            frames = problem.robot_kernels.frames.numpy(q, qd, qdd, parameters[:, None, :])
+        index = self.quantity_set.coordinate_index
+        values = {}
+        for row, level in enumerate(self.levels):
+            joints = drive[:, :, row][..., index]                                # (B, T, k)
+            values[level] = np.ascontiguousarray(np.transpose(
+                np.concatenate([joints, frames[:, :, row]], axis=-1), (2, 1, 0)))
+        finite = np.all(np.isfinite(drive), axis=(2, 3)) & np.all(np.isfinite(frames),
+                                                                   axis=(2, 3))
+        status = np.where(finite.T, Status.OK, Status.INVALID_INPUT).astype(np.int8)
+        return Solution(values, status)
+
+    def galerkin_coefficients(self, method, setup, screened):
+        problem, basis = self.problem, setup.basis
+        random = [PolynomialChaos.variable(basis, j) for j in range(basis.n_vars)]
+        times = np.zeros(1) if self.times is None else self.times
+        with np.errstate(all="ignore"):
+            parameters = problem.kernels.parameters(random)
+            drive = problem.kernels.drive(parameters, times)                 # (3, n) nested
+            frames = problem.robot_kernels.frames(*drive, parameters)         # (3, n_out)
+        index = self.quantity_set.coordinate_index
+        shape = (basis.n_terms, times.size)
+        coefficients = {}
+        for row, level in enumerate(self.levels):
+            entries = [drive[row][i] for i in index] + list(frames[row])
+            coefficients[level] = np.stack([_coefficients(e, shape) for e in entries], axis=-1)
+        if not np.all(np.isfinite(coefficients["position"])):
+            raise FloatingPointError(f"problem {problem.name!r}: the Galerkin expansion of the "
+                                     "frames is not finite (an orientation at pitch = ±90°?)")
+        return coefficients, {"scheme": "polynomial-chaos arithmetic"}
+
+
+def _coefficients(value, shape: tuple) -> np.ndarray:
+    """``(n_terms, n_t)`` coefficients of a kernel entry: an expansion, or a deterministic
+    value (float or array over time) as the constant term."""
+    if isinstance(value, PolynomialChaos):
+        return np.broadcast_to(value.coefficients, shape)
+    out = np.zeros(shape)
+    out[0] = value
+    return out

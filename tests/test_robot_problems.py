@@ -1,0 +1,276 @@
+"""Robot problem files: the [robot] sections, their errors, and propagated moments against
+tensor Gauss quadrature over Pinocchio on the modified URDF (an independent reference)."""
+
+import itertools
+import shutil
+
+import numpy as np
+import pytest
+
+import mbuq
+from conftest import EXAMPLES
+from mbuq.cli import main
+from mbuq.errors import NonPhysicalParameterError, ProblemFileError
+from robot_reference import gauss_rule, modified_urdf, nominal_value
+
+ROBOTS = EXAMPLES / "robots"
+UR5 = ROBOTS / "ur5.urdf"
+PANDA = ROBOTS / "panda.urdf"
+UR5_JOINTS = ("shoulder_pan_joint", "shoulder_lift_joint", "elbow_joint", "wrist_1_joint",
+              "wrist_2_joint", "wrist_3_joint")
+#: Joint motions of the UR5 kinematic tests (t in s); dq3 is an encoder offset.
+UR5_MOTION = ("0.3*sin(t)", "-1.1 + 0.2*t", "1.3 - 0.3*t + dq3", "-1.7 + 0.1*t", "-pi/2",
+              "0.4*t")
+
+
+def ur5_kinematic(tmp_path, uncertain: str = "", extra: str = "", frames='["tool0"]',
+                  motion: str = "[motion]\nt = { start = 0.0, stop = 1.0, steps = 5 }\n",
+                  coordinates=None, parameters: str = ""):
+    shutil.copy(UR5, tmp_path / "ur5.urdf")
+    lines = [f'{j} = {{ driven = true, value = "{v}" }}'
+             for j, v in zip(UR5_JOINTS, UR5_MOTION)]
+    text = (f'[robot]\nurdf = "ur5.urdf"\nframes = {frames}\n{extra}\n'
+            '[parameters]\ndq3 = { distribution = "normal", mean = 0.0, std = 0.001 }\n'
+            f"{parameters}\n[robot.uncertain]\n{uncertain}\n"
+            f"[coordinates]\n{coordinates if coordinates is not None else chr(10).join(lines)}"
+            f"\n{motion}")
+    path = tmp_path / "ur5.toml"
+    path.write_text(text)
+    return path
+
+
+def test_the_ur5_example_loads_as_a_robot_problem():
+    problem = mbuq.load(EXAMPLES / "ur5_tolerances.toml")
+    assert problem.kind == "robot"
+    assert problem.random_variable_names == ("dq2", "dq3", "elbow_joint.origin.z",
+                                             "wrist_1_joint.origin.z")
+    elbow = problem.distributions[2]
+    assert elbow.mean == pytest.approx(0.425) and elbow.std == pytest.approx(0.00025)
+    wrist = problem.distributions[3]
+    assert (wrist.low, wrist.high) == pytest.approx((0.39175, 0.39275))
+    model = mbuq.engine.model_for(problem)
+    assert model.quantities == ("shoulder_lift_joint", "elbow_joint", "tool0_x", "tool0_y",
+                                "tool0_z")
+
+
+@pytest.mark.parametrize("uncertain, expected", [
+    ('"elbow_jont.origin.z" = 0.4', "'elbow_jont' is neither a link nor a joint"),
+    ('"elbow_joint.origin.w" = 0.4', "joint 'elbow_joint' has the uncertain quantities"),
+    ('"forearm_link.colour" = 1', "link 'forearm_link' has the uncertain quantities"),
+    ('"forearm_link.mass" = "nominal + t"', "may not depend on the time t"),
+    ('"forearm_link.mass" = "nominal*q"', "q"),
+])
+def test_unknown_uncertain_keys_are_named(tmp_path, uncertain, expected):
+    path = ur5_kinematic(tmp_path, uncertain)
+    with pytest.raises(ProblemFileError, match="robot.uncertain") as info:
+        mbuq.load(path)
+    assert expected in str(info.value)
+    assert main(["check", str(path)]) == 2
+
+
+def test_an_unknown_key_lists_the_links_and_joints(tmp_path):
+    with pytest.raises(ProblemFileError) as info:
+        mbuq.load(ur5_kinematic(tmp_path, '"elbow.origin.z" = 0.4'))
+    assert "forearm_link" in str(info.value) and "elbow_joint" in str(info.value)
+
+
+@pytest.mark.parametrize("coordinates, expected", [
+    ('shoulder_pan_joint = { driven = true, value = "0" }', "no motion for joint(s)"),
+    ('\n'.join([f'{j} = {{ driven = true, value = "0" }}' for j in UR5_JOINTS[:-1]])
+     + '\nwrist_3_joint = { guess = 0.0 }', "every joint of a kinematic robot problem is driven"),
+    ('\n'.join([f'{j} = {{ driven = true, value = "0" }}' for j in UR5_JOINTS])
+     + '\nextra_joint = { driven = true, value = "0" }', "not a movable joint"),
+])
+def test_coordinates_must_be_every_movable_joint_driven(tmp_path, coordinates, expected):
+    with pytest.raises(ProblemFileError, match="coordinates") as info:
+        mbuq.load(ur5_kinematic(tmp_path, coordinates=coordinates))
+    assert expected in str(info.value)
+
+
+@pytest.mark.parametrize("extra, expected", [
+    ('gravity = [0, 0]', "expected 3 numbers"),
+    ('orientation = "yes"', "expected true or false"),
+    ('colour = 1', "unknown key"),
+])
+def test_robot_section_values_are_checked(tmp_path, extra, expected):
+    with pytest.raises(ProblemFileError, match="robot") as info:
+        mbuq.load(ur5_kinematic(tmp_path, extra=extra))
+    assert expected in str(info.value)
+
+
+def test_frames_must_be_links(tmp_path):
+    with pytest.raises(ProblemFileError, match="robot.frames") as info:
+        mbuq.load(ur5_kinematic(tmp_path, frames='["tool9"]'))
+    assert "'tool9' is not a link" in str(info.value) and "tool0" in str(info.value)
+
+
+def test_nominal_is_reserved_in_robot_problems(tmp_path):
+    with pytest.raises(ProblemFileError, match="'nominal' is reserved"):
+        mbuq.load(ur5_kinematic(tmp_path, parameters="nominal = 1.0"))
+
+
+@pytest.mark.parametrize("urdf, expected", [
+    ("<robot name='r'><link name='a'/></robot", "not well-formed XML"),
+    ("<!DOCTYPE robot [<!ENTITY x 'y'>]><robot name='r'/>", "document type declarations"),
+    ("<robot name='r'><link name='a'/><link name='b'/><joint name='j' type='floating'>"
+     "<parent link='a'/><child link='b'/></joint></robot>", "floating bases"),
+    ("<robot name='r'><link name='a'/><link name='b'/><link name='c'/>"
+     "<joint name='j' type='revolute'><parent link='a'/><child link='b'/></joint>"
+     "<joint name='k' type='revolute'><parent link='b'/><child link='c'/>"
+     "<mimic joint='j'/></joint></robot>", "mimic joints are not supported"),
+    ("<robot name='r'><link name='a'/><link name='b'/><link name='c'/>"
+     "<joint name='j' type='revolute'><parent link='a'/><child link='b'/></joint>"
+     "<joint name='k' type='revolute'><parent link='a'/><child link='c'/></joint></robot>",
+     "not a serial chain"),
+    ("<robot name='r'><link name='a'/><link name='b'/>"
+     "<joint name='j' type='revolute'><parent link='a'/><child link='b'/>"
+     "<axis xyz='0 0 0'/></joint></robot>", "the axis is zero"),
+    ("<robot name='r'><link name='a'/><link name='b'/>"
+     "<joint name='j' type='revolute'><parent link='a'/><child link='b'/>"
+     "<origin xyz='0 nan 0'/></joint></robot>", "expected finite numbers"),
+    ("<robot name='r'><link name='a'/><link name='b'/>"
+     "<joint name='j' type='revolute'><parent link='a'/><child link='z'/></joint></robot>",
+     "child link 'z' is not a <link>"),
+])
+def test_hostile_urdf_files_are_refused_by_name(tmp_path, urdf, expected):
+    (tmp_path / "r.urdf").write_text(urdf)
+    path = tmp_path / "p.toml"
+    path.write_text('[robot]\nurdf = "r.urdf"\nframes = ["b"]\n[coordinates]\n'
+                    'j = { driven = true, value = "0" }\n')
+    with pytest.raises(ProblemFileError) as info:
+        mbuq.load(path)
+    assert "r.urdf" in str(info.value) and expected in str(info.value)
+    assert main(["check", str(path)]) == 2
+
+
+def test_a_missing_urdf_is_named(tmp_path):
+    path = tmp_path / "p.toml"
+    path.write_text('[robot]\nurdf = "none.urdf"\nframes = ["b"]\n[coordinates]\n')
+    with pytest.raises(ProblemFileError, match="none.urdf: cannot read the URDF file"):
+        mbuq.load(path)
+
+
+def test_robot_control_problems_refuse_energies(tmp_path):
+    shutil.copy(UR5, tmp_path / "ur5.urdf")
+    text = (EXAMPLES / "ur5_nominal_ctc.toml").read_text().replace(
+        "robots/ur5.urdf", "ur5.urdf") + '\n[dynamics]\nkinetic = "0"\n'
+    path = tmp_path / "c.toml"
+    path.write_text(text)
+    with pytest.raises(ProblemFileError, match="dynamics.kinetic: a robot's kinetic and "
+                                               "potential energies come from its URDF"):
+        mbuq.load(path)
+
+
+def test_a_massless_link_cannot_scale_its_inertia(tmp_path):
+    with pytest.raises(ProblemFileError, match="has no mass in the URDF"):
+        mbuq.load(ur5_kinematic(tmp_path, '"tool0.mass" = 1.0'))
+
+
+# -- moments against tensor quadrature over Pinocchio ------------------------------------
+pinocchio = pytest.importorskip("pinocchio")
+
+
+def pinocchio_tool_points(text: str, q: np.ndarray, frame: str) -> np.ndarray:
+    model = pinocchio.buildModelFromXML(text)
+    data = model.createData()
+    fid = model.getFrameId(frame)
+    out = []
+    for row in q:
+        pinocchio.framesForwardKinematics(model, data, row)
+        out.append(data.oMf[fid].translation.copy())
+    return np.array(out)
+
+
+def test_ur5_tool_point_moments_match_quadrature_over_pinocchio(tmp_path):
+    uncertain = ('"elbow_joint.origin.z" = { distribution = "normal", mean = "nominal", '
+                 'std = 0.001 }\n'
+                 '"wrist_1_joint.origin.y" = { distribution = "uniform", low = "nominal - 0.002",'
+                 ' high = "nominal + 0.002" }\n')
+    problem = mbuq.load(ur5_kinematic(tmp_path, uncertain))
+    times = problem.time
+    rules = [gauss_rule(d, 7) for d in problem.distributions]
+    keys = ("elbow_joint.origin.z", "wrist_1_joint.origin.y")
+    samples, weights = [], []
+    for index in itertools.product(range(7), repeat=3):
+        x = [rules[j][0][i] for j, i in enumerate(index)]
+        w = np.prod([rules[j][1][i] for j, i in enumerate(index)])
+        t = times[:, None]
+        q = np.hstack([0.3 * np.sin(t), -1.1 + 0.2 * t, 1.3 - 0.3 * t + x[0], -1.7 + 0.1 * t,
+                       np.full_like(t, -np.pi / 2), 0.4 * t])
+        text = modified_urdf(UR5, dict(zip(keys, x[1:])))
+        samples.append(pinocchio_tool_points(text, q, "tool0"))
+        weights.append(w)
+    samples, weights = np.array(samples), np.array(weights)
+    mean = np.tensordot(weights, samples, axes=1)                       # (T, 3)
+    std = np.sqrt(np.tensordot(weights, (samples - mean) ** 2, axes=1))
+    for method in ("galerkin", "nisp"):
+        result = mbuq.propagate(problem, method, order=4)
+        for k, axis in enumerate("xyz"):
+            got = result["position"][f"tool0_{axis}"]
+            np.testing.assert_allclose(got.mean, mean[:, k], rtol=0, atol=1e-11)
+            np.testing.assert_allclose(got.std, std[:, k], rtol=1e-7, atol=1e-13)
+    mc = mbuq.propagate(problem, "monte-carlo", samples=4000, seed=3)
+    x = mc["position"]["tool0_z"]
+    assert np.all(np.abs(np.asarray(x.mean) - mean[:, 2]) < 5 * np.asarray(x.stderr_mean))
+
+
+def test_panda_plant_torques_match_quadrature_over_pinocchio(tmp_path):
+    shutil.copy(PANDA, tmp_path / "panda.urdf")
+    text = (EXAMPLES / "panda_payload_ctc.toml").read_text().replace(
+        "robots/panda.urdf", "panda.urdf")
+    # Two random inertials (the payload and link 4's mass), zero initial error: the plant
+    # setting's motion is then the desired one and the forces are inverse dynamics on it.
+    start = text.index('"panda_link1.mass"')
+    stop = text.index("[robot.payload]")
+    text = (text[:start] + '"panda_link4.mass" = { distribution = "uniform", low = '
+            '"0.9*nominal", high = "1.1*nominal" }\n\n' + text[stop:])
+    text = text.replace('cz = { distribution = "uniform", low = 0.08, high = 0.12 }',
+                        "cz = 0.1")
+    text = text.replace("initial_error = [0.01, -0.01, 0.01, 0.02, 0.0, -0.01, 0.0]",
+                        "initial_error = 0.0")
+    text = text.replace("steps = 201", "steps = 9")
+    path = tmp_path / "p.toml"
+    path.write_text(text)
+    problem = mbuq.load(path)
+    assert problem.random_variable_names == ("mp", "panda_link4.mass")
+    desired = problem.dynamics_model.desired(problem.control.time)            # (T, 3, n)
+    nominal = nominal_value(PANDA, "panda_link4.mass")
+    inertia = {k: nominal_value(PANDA, f"panda_link4.inertia.{k}")
+               for k in ("ixx", "iyy", "izz", "ixy", "ixz", "iyz")}
+    rules = [gauss_rule(d, 3) for d in problem.distributions]
+    samples, weights = [], []
+    for i, j in itertools.product(range(3), repeat=2):
+        mp, m4 = rules[0][0][i], rules[1][0][j]
+        values = {"panda_link4.mass": m4}
+        values.update({f"panda_link4.inertia.{k}": v * m4 / nominal for k, v in inertia.items()})
+        model = pinocchio.buildModelFromXML(
+            modified_urdf(PANDA, values, payload=("panda_hand", mp, (0.0, 0.0, 0.1))))
+        data = model.createData()
+        samples.append([pinocchio.rnea(model, data, *desired[k]) for k in range(len(desired))])
+        weights.append(rules[0][1][i] * rules[1][1][j])
+    samples, weights = np.array(samples), np.array(weights)
+    mean = np.tensordot(weights, samples, axes=1)
+    std = np.sqrt(np.tensordot(weights, (samples - mean) ** 2, axes=1))
+    result = mbuq.propagate(problem, "galerkin", order=2)
+    for k, joint in enumerate(problem.coordinate_names):
+        force = result["force"][joint]
+        np.testing.assert_allclose(force.mean, mean[:, k], rtol=0, atol=1e-9)
+        np.testing.assert_allclose(force.std, std[:, k], rtol=1e-8, atol=1e-10)
+
+
+def test_unphysical_link_masses_stop_the_run_naming_the_link(tmp_path):
+    shutil.copy(PANDA, tmp_path / "panda.urdf")
+    text = (EXAMPLES / "panda_payload_ctc.toml").read_text().replace(
+        "robots/panda.urdf", "panda.urdf").replace("steps = 201", "steps = 11")
+    text = text.replace('"panda_link3.mass" = { distribution = "uniform", low = "0.95*nominal", '
+                        'high = "1.05*nominal" }',
+                        '"panda_link3.mass" = { distribution = "normal", mean = "nominal", '
+                        'std = "nominal" }')
+    path = tmp_path / "p.toml"
+    path.write_text(text)
+    problem = mbuq.load(path)
+    with pytest.raises(NonPhysicalParameterError) as info:
+        mbuq.propagate(problem, "monte-carlo", samples=200, seed=1)
+    assert "link panda_link3: mass -" in str(info.value)
+    assert main(["run", str(path), "--method", "monte-carlo", "--samples", "200",
+                 "--seed", "1"]) == 3
