@@ -383,7 +383,7 @@ class ChainEquations:
         self._placements: dict = {}
         self._joints: dict = {}
         self._global: dict = {}
-        self._inertias: dict | None = None
+        self._inertias: list | None = None
 
     # -- quantities ------------------------------------------------------------------
     def _value(self, key: str) -> sympy.Expr:
@@ -562,7 +562,7 @@ class ChainEquations:
         Parameters
         ----------
         frames : sequence of str
-            Link names (fixed links and the root included).
+            Link names (fixed links and the root included); one name is one frame.
 
         Returns
         -------
@@ -572,7 +572,7 @@ class ChainEquations:
             their second (the classical acceleration, m/s²); in ``q``, ``qd``, ``qdd``.
         """
         rows = [[], [], []]
-        for link in frames:
+        for link in [frames] if isinstance(frames, str) else frames:
             f = self._frame(link)
             for row, key in zip(rows, ("p", "v", "acc")):
                 row.extend(f[key])
@@ -584,7 +584,7 @@ class ChainEquations:
         Parameters
         ----------
         frames : sequence of str
-            Link names.
+            Link names (fixed links and the root included); one name is one frame.
 
         Returns
         -------
@@ -608,7 +608,7 @@ class ChainEquations:
         """
         rec = self._rec
         rows = [[], [], []]
-        for link in frames:
+        for link in [frames] if isinstance(frames, str) else frames:
             f = self._frame(link)
             R, w, dw = f["R"], f["w"], f["dw"]
             still = all(e == 0 for e in list(w) + list(dw))  # a frame on the root

@@ -87,9 +87,19 @@ class SerialRobot(Model):
         divide by cos(pitch)) need the full solve."""
         if self.problem.robot.orientation:
             return Solution(None, self.solve(x).status)
-        parameters, drive = self._drive(x)
-        finite = np.all(np.isfinite(drive), axis=(2, 3))
-        return Solution(None, np.where(finite.T, Status.OK, Status.INVALID_INPUT)
+        kernels = self.problem.kernels
+        x = np.asarray(x, dtype=float)
+        times = np.zeros(1) if self.times is None else self.times
+        finite = np.ones((times.size, x.shape[1]), dtype=bool)
+        with np.errstate(all="ignore"):
+            # The raw functions keep each entry in its own shape (a drive of t alone is
+            # one row over time): no batch-sized array per entry.
+            columns = [np.asarray(c, dtype=float) for c in kernels.parameters.function(*x)]
+            for column in columns:
+                finite &= np.isfinite(column)
+            for entry in kernels.drive.function(*columns, times[:, None]):
+                finite &= np.isfinite(entry)
+        return Solution(None, np.where(finite, Status.OK, Status.INVALID_INPUT)
                         .astype(np.int8))
 
     def _drive(self, x) -> tuple:

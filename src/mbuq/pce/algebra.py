@@ -27,7 +27,7 @@ from ..errors import RandomCollapseError
 from .basis import Basis, check_same_basis
 from .expansion import PolynomialChaos, install_numpy_handlers
 from .projection import projection_operator
-from .quadrature import product_grid
+from .quadrature import MAX_TENSOR_NODES, product_grid, smolyak_grid, tensor_grid
 from .triple_product import galerkin_product
 
 __all__ = ["apply_ufunc", "apply_function"]
@@ -100,16 +100,58 @@ def _projection(basis: Basis) -> tuple:
     return basis.derived("projection", build)
 
 
-def _at_nodes(value, basis: Basis, ndim: int):
-    if isinstance(value, PolynomialChaos):
-        design = _projection(basis)[1]
-        return _lift(np.tensordot(design, value.coefficients, axes=(1, 0)), ndim)
-    return np.asarray(value, dtype=float)
+def _active_projection(basis: Basis, active: np.ndarray) -> tuple:
+    """``(terms, design, projector)`` of the pseudo-spectral arithmetic restricted to the
+    variables ``active`` (bool per variable): the terms of degree 0 in every other
+    variable, a grid over the active variables only (the same rule, per variable, as
+    :func:`_projection`), and its design and projector for those terms. Built once per
+    basis and subset."""
+
+    def build():
+        terms = np.flatnonzero(np.all(basis.multi_indices[:, ~active] == 0, axis=1))
+        if not np.any(active):  # a constant: its one term, at one node
+            return terms, np.ones((1, 1)), np.ones((1, 1))
+        sub = [d for d, a in zip(basis.distributions, active) if a]
+        counts = 2 * basis.max_degrees[active] + 1
+        if np.prod(counts.astype(float)) <= MAX_TENSOR_NODES:
+            grid = tensor_grid(sub, counts)
+        else:
+            grid = smolyak_grid(sub, 2 * basis.order)
+        # Degree-0 factors are 1 whatever the inactive germs are: evaluate there at 0.
+        points = np.zeros((grid.nodes.shape[0], basis.n_vars))
+        points[:, active] = grid.nodes
+        design = basis.evaluate(points)[:, terms]
+        projector = (design * grid.weights[:, None]).T / basis.norms[terms, None]
+        return terms, design, projector
+
+    return basis.derived(("projection", active.tobytes()), build)
+
+
+def _active_variables(inputs, basis: Basis) -> np.ndarray:
+    """Which variables the random inputs depend on (a term with a non-zero coefficient
+    of positive degree in them), bool per variable."""
+    used = np.zeros(basis.n_terms, dtype=bool)
+    for value in inputs:
+        if isinstance(value, PolynomialChaos):
+            c = value.coefficients
+            used |= np.any(c.reshape(c.shape[0], -1) != 0, axis=1)
+    return np.any(basis.multi_indices[used] > 0, axis=0)
 
 
 def _pseudo_spectral(func, inputs, basis: Basis) -> PolynomialChaos:
     ndim = max(_ndim(v) for v in inputs)
-    values = [_at_nodes(v, basis, ndim) for v in inputs]
+    active = _active_variables(inputs, basis)
+    # A function of some variables only is projected on a grid over those: sin(q2) of an
+    # encoder offset is a one-dimensional projection, not one over every variable.
+    terms, design, operator = (_active_projection(basis, active) if not np.all(active)
+                               else (None, *_projection(basis)[1:]))
+    values = []
+    for v in inputs:
+        if isinstance(v, PolynomialChaos):
+            c = v.coefficients if terms is None else v.coefficients[terms]
+            values.append(_lift(np.tensordot(design, c, axes=(1, 0)), ndim))
+        else:
+            values.append(np.asarray(v, dtype=float))
     with np.errstate(all="ignore"):
         result = func(*values)
     if not np.all(np.isfinite(result)):
@@ -118,8 +160,11 @@ def _pseudo_spectral(func, inputs, basis: Basis) -> PolynomialChaos:
             f"{name} of a random quantity is not finite at some quadrature nodes "
             "(argument outside the function's domain somewhere in the parameter support)"
         )
-    operator = _projection(basis)[2]
-    coefficients = np.tensordot(operator, result, axes=(1, 0))
+    projected = np.tensordot(operator, result, axes=(1, 0))
+    if terms is None:
+        return PolynomialChaos(projected, basis)
+    coefficients = np.zeros((basis.n_terms,) + projected.shape[1:])
+    coefficients[terms] = projected
     return PolynomialChaos(coefficients, basis)
 
 

@@ -10,6 +10,7 @@ tensor is sparse; it is stored as coordinate lists and cached on the basis.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 from scipy import sparse
@@ -23,9 +24,13 @@ __all__ = ["TripleProduct", "triple_product", "galerkin_product", "galerkin_matr
 _ZERO = 1e-13
 # Dense (n_terms, n_terms, chunk) blocks of at most this many entries.
 _BLOCK = 4_000_000
+#: A Galerkin product keeps only the entries touching its operands' non-zero terms when
+#: they are fewer than this share of all (selecting them costs about as much as a
+#: fraction of the full product).
+SPARSE_OPERANDS = 0.5
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class TripleProduct:
     """Sparse ``⟨Λ_i Λ_j Λ_k⟩`` in coordinate form.
 
@@ -49,6 +54,15 @@ class TripleProduct:
     @property
     def nnz(self) -> int:
         return self.value.size
+
+    @cached_property
+    def by_output(self) -> tuple:
+        """``(i, j, k, value / c_k²)`` sorted by ``k``, for products that need some
+        entries only (summed by :func:`numpy.add.reduceat`)."""
+        order = np.argsort(self.k, kind="stable")
+        # reduce holds value / c_k² in row k of each entry's column: read the weights back.
+        weights = np.asarray(self.reduce.sum(axis=0)).ravel()
+        return self.i[order], self.j[order], self.k[order], weights[order]
 
     def dense(self) -> np.ndarray:
         """The full ``(n_terms, n_terms, n_terms)`` array (for small bases and tests)."""
@@ -111,10 +125,30 @@ def galerkin_product(basis: Basis, a: np.ndarray, b: np.ndarray) -> np.ndarray:
         Coefficient arrays whose trailing shapes broadcast.
     """
     t = triple_product(basis)
+    i, j, k, weights = t.by_output
+    used = _used_terms(a)[i] & _used_terms(b)[j]
+    if np.count_nonzero(used) < SPARSE_OPERANDS * t.nnz:
+        # Operands that use few terms (a function of one variable, a product of two
+        # such) need only the entries that touch those terms.
+        entries = np.flatnonzero(used)
+        products = a[i[entries]] * b[j[entries]]
+        shape = products.shape[1:]
+        out = np.zeros((basis.n_terms,) + shape)
+        if entries.size:
+            ks = k[entries]
+            starts = np.flatnonzero(np.r_[True, ks[1:] != ks[:-1]])
+            weighted = products * weights[entries].reshape((-1,) + (1,) * len(shape))
+            out[ks[starts]] = np.add.reduceat(weighted, starts, axis=0)
+        return out
     products = a[t.i] * b[t.j]
     shape = products.shape[1:]
     out = t.reduce @ products.reshape(t.nnz, -1)
     return np.asarray(out).reshape((basis.n_terms,) + shape)
+
+
+def _used_terms(a: np.ndarray) -> np.ndarray:
+    """Whether each term of a coefficient array is non-zero anywhere, ``(n_terms,)``."""
+    return np.any(a.reshape(a.shape[0], -1) != 0, axis=1)
 
 
 def galerkin_matrix(basis: Basis, a: np.ndarray) -> np.ndarray:
