@@ -10,7 +10,9 @@ inferred, in this order:
    output or an energy is an angle;
 3. otherwise a length.
 
-Outputs are positions (m). The units are cosmetic: nothing is computed from them.
+Outputs are positions (m). A robot's units come from its URDF instead: revolute and
+continuous joints in rad, prismatic ones in m, frame positions in m and orientations in
+rad. The units are cosmetic: nothing is computed from them.
 """
 
 from __future__ import annotations
@@ -46,6 +48,14 @@ def coordinate_units(problem=None, names=None) -> dict:
     """
     if problem is None:
         return {n: "m" if _LENGTH_NAME.match(n) else "rad" for n in names or ()}
+    robot = getattr(problem, "robot", None)
+    if robot is not None:
+        # A URDF says what each joint is; a frame output says what it measures.
+        units = {j.name: "m" if j.type == "prismatic" else "rad"
+                 for j in robot.description.movable_joints}
+        for name in robot.output_names:
+            units[name] = "rad" if name.rsplit("_", 1)[-1] in ("roll", "pitch", "yaw") else "m"
+        return units
     angles = _trig_arguments(problem)
     units = {}
     for c in problem.coordinates:
