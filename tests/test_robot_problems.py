@@ -57,8 +57,9 @@ def test_the_ur5_example_loads_as_a_robot_problem():
     ('"elbow_jont.origin.z" = 0.4', "'elbow_jont' is neither a link nor a joint"),
     ('"elbow_joint.origin.w" = 0.4', "joint 'elbow_joint' has the uncertain quantities"),
     ('"forearm_link.colour" = 1', "link 'forearm_link' has the uncertain quantities"),
-    ('"forearm_link.mass" = "nominal + t"', "may not depend on the time t"),
-    ('"forearm_link.mass" = "nominal*q"', "q"),
+    ('"elbow_joint.origin.z" = "nominal + t"', "may not depend on the time t"),
+    ('"elbow_joint.origin.z" = "nominal*q"', "q"),
+    ('"forearm_link.mass" = 2.0', "belong to a robot control problem"),
 ])
 def test_unknown_uncertain_keys_are_named(tmp_path, uncertain, expected):
     path = ur5_kinematic(tmp_path, uncertain)
@@ -88,13 +89,32 @@ def test_coordinates_must_be_every_movable_joint_driven(tmp_path, coordinates, e
 
 
 @pytest.mark.parametrize("extra, expected", [
-    ('gravity = [0, 0]', "expected 3 numbers"),
     ('orientation = "yes"', "expected true or false"),
     ('colour = 1', "unknown key"),
 ])
 def test_robot_section_values_are_checked(tmp_path, extra, expected):
     with pytest.raises(ProblemFileError, match="robot") as info:
         mbuq.load(ur5_kinematic(tmp_path, extra=extra))
+    assert expected in str(info.value)
+
+
+@pytest.mark.parametrize("extra, expected", [
+    ('gravity = [0, 0]', "robot.gravity = [0, 0]: expected 3 numbers"),
+    ('frames = ["tool0"]', "robot.frames"),
+    ('[robot.payload]\nlink = "tool9"\nmass = 1.0', "robot.payload.link = 'tool9'"),
+    ('[robot.payload]\nlink = "tool0"', "the payload's 'mass' is required"),
+])
+def test_control_robot_sections_are_checked(tmp_path, extra, expected):
+    text = (EXAMPLES / "ur5_nominal_ctc.toml").read_text()
+    head, payload = text.split("[robot.payload]")
+    tail = payload[payload.index("[coordinates]"):]
+    shutil.copy(UR5, tmp_path / "ur5.urdf")
+    robot = head.replace('urdf = "robots/ur5.urdf"', f'urdf = "ur5.urdf"\n{extra}'
+                         if not extra.startswith("[") else 'urdf = "ur5.urdf"')
+    path = tmp_path / "c.toml"
+    path.write_text(robot + (extra + "\n" if extra.startswith("[") else "") + tail)
+    with pytest.raises(ProblemFileError) as info:
+        mbuq.load(path)
     assert expected in str(info.value)
 
 
@@ -151,19 +171,32 @@ def test_a_missing_urdf_is_named(tmp_path):
 
 
 def test_robot_control_problems_refuse_energies(tmp_path):
-    shutil.copy(UR5, tmp_path / "ur5.urdf")
-    text = (EXAMPLES / "ur5_nominal_ctc.toml").read_text().replace(
-        "robots/ur5.urdf", "ur5.urdf") + '\n[dynamics]\nkinetic = "0"\n'
-    path = tmp_path / "c.toml"
-    path.write_text(text)
+    path = ur5_control(tmp_path, extra='\n[dynamics]\nkinetic = "0"\n')
     with pytest.raises(ProblemFileError, match="dynamics.kinetic: a robot's kinetic and "
                                                "potential energies come from its URDF"):
         mbuq.load(path)
 
 
+def ur5_control(tmp_path, uncertain: str = "", extra: str = ""):
+    shutil.copy(UR5, tmp_path / "ur5.urdf")
+    text = (EXAMPLES / "ur5_nominal_ctc.toml").read_text().replace(
+        "robots/ur5.urdf", "ur5.urdf").replace("[robot.uncertain]\n",
+                                                 f"[robot.uncertain]\n{uncertain}\n")
+    path = tmp_path / "c.toml"
+    path.write_text(text + extra)
+    return path
+
+
 def test_a_massless_link_cannot_scale_its_inertia(tmp_path):
     with pytest.raises(ProblemFileError, match="has no mass in the URDF"):
-        mbuq.load(ur5_kinematic(tmp_path, '"tool0.mass" = 1.0'))
+        mbuq.load(ur5_control(tmp_path, '"tool0.mass" = 1.0'))
+
+
+@pytest.mark.parametrize("extra", ['gravity = [0.0, 0.0, -9.81]',
+                                   '[robot.payload]\nlink = "tool0"\nmass = 1.0'])
+def test_kinematic_problems_refuse_what_acts_on_the_dynamics(tmp_path, extra):
+    with pytest.raises(ProblemFileError, match="belongs to a robot control problem"):
+        mbuq.load(ur5_kinematic(tmp_path, extra=extra))
 
 
 # -- moments against tensor quadrature over Pinocchio ------------------------------------
@@ -274,3 +307,24 @@ def test_unphysical_link_masses_stop_the_run_naming_the_link(tmp_path):
     assert "link panda_link3: mass -" in str(info.value)
     assert main(["run", str(path), "--method", "monte-carlo", "--samples", "200",
                  "--seed", "1"]) == 3
+
+
+def test_roll_near_pi_stays_on_one_branch(tmp_path):
+    # The UR5 example's tool roll is 3.1408 rad: samples cross atan2's cut at ±π. Each is
+    # reported within π of the nominal roll, so the spread is the encoder offsets' (about
+    # 1e-3 rad), and the methods agree.
+    text = (EXAMPLES / "ur5_tolerances.toml").read_text().replace(
+        'frames = ["tool0"]', 'frames = ["tool0"]\norientation = true').replace(
+        "steps = 101", "steps = 5")
+    problem = mbuq.loads(text, source=str(EXAMPLES / "ur5_tolerances.toml"))
+    nisp = mbuq.propagate(problem, "nisp", order=3)["position"]["tool0_roll"]
+    assert abs(nisp.mean[0] - 3.1408) < 1e-3 and np.max(nisp.std) < 1e-2
+    for method, options in (("galerkin", {}), ("regression", {"seed": 1})):
+        other = mbuq.propagate(problem, method, order=3, **options)["position"]["tool0_roll"]
+        np.testing.assert_allclose(other.mean, nisp.mean, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(other.std, nisp.std, rtol=1e-8)
+    samples = mbuq.engine.model_for(problem).solve(
+        np.array([d.sample(2000, rng=np.random.default_rng(5))
+                  for d in problem.distributions]))
+    roll = samples.values["position"][problem.robot.output_names.index("tool0_roll") + 2]
+    assert np.ptp(roll) < 0.05

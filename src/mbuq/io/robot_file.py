@@ -65,6 +65,18 @@ def robot_problem(loader, name: str, description: str) -> Problem:
         for section, reason in _KINEMATIC_REFUSED.items():
             if section in loader.data:
                 raise loader.err(f"[{section}]", None, reason)
+        for key in ("payload", "gravity"):
+            if key in raw:
+                raise loader.err(f"robot.{key}", None, f"a {key} acts on the dynamics: it "
+                                 "belongs to a robot control problem ([control]); a kinematic "
+                                 "problem's frames do not depend on it")
+        inertial = [k for k in raw.get("uncertain", {}) if isinstance(k, str)
+                    and k.partition(".")[2].split(".")[0] in ("mass", "com", "inertia")]
+        if inertial:
+            raise loader.err(f'robot.uncertain."{inertial[0]}"', None, "masses, centres of "
+                             "mass and inertias act on the dynamics: they belong to a robot "
+                             "control problem ([control]); a kinematic problem's frames do "
+                             "not depend on them")
     for section in ("germs", "parameters"):
         if NOMINAL in loader.table(section):
             raise loader.err(f"{section}.{NOMINAL}", None, f"{NOMINAL!r} is reserved in a robot "

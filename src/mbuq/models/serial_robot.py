@@ -17,6 +17,13 @@ product of the truncated expansions), sin and cos of a random joint angle by
 pseudo-spectral projection. Every time point is one axis of the coefficient
 arrays, so a whole motion is one pass through the program (thesis ch. 3: the
 intrusive kinematics of an open chain).
+
+Orientations (``orientation = true``) are URDF roll, pitch and yaw from atan2, which
+wraps at ±π; a solve reports each sample's roll and yaw on the branch within π of the
+nominal robot's at that time, so that samples on both sides of the cut stay one smooth
+function. PC arithmetic cannot choose branches: with orientations, ``galerkin`` projects
+the node solutions on the engine's grid instead (the exact Galerkin conditions of an
+explicit map, as for :class:`~mbuq.models.kinematic_chain.KinematicChain`'s open chains).
 """
 
 from __future__ import annotations
@@ -83,10 +90,11 @@ class SerialRobot(Model):
     def screen(self, x) -> Solution:
         """Statuses only: the frames' positions, velocities and accelerations are finite
         wherever the parameters and the joint motions are (sums and products of them and
-        of sines and cosines), so only those are evaluated; orientations (whose rates
-        divide by cos(pitch)) need the full solve."""
+        of sines and cosines), so only those are evaluated. With orientations (whose
+        rates divide by cos(pitch), and whose Galerkin scheme projects the node values)
+        every node is solved in full."""
         if self.problem.robot.orientation:
-            return Solution(None, self.solve(x).status)
+            return self.solve(x)
         kernels = self.problem.kernels
         x = np.asarray(x, dtype=float)
         times = np.zeros(1) if self.times is None else self.times
@@ -111,12 +119,37 @@ class SerialRobot(Model):
             drive = problem.kernels.drive.numpy(parameters[:, None, :], times[None, :])
         return parameters, drive
 
-    def solve(self, x) -> Solution:
-        problem = self.problem
-        parameters, drive = self._drive(x)
+    def _frames(self, parameters, drive) -> np.ndarray:
+        """The frame kernel at ``(B, T)``: ``(B, T, 3, n_out)``."""
         with np.errstate(all="ignore"):
             q, qd, qdd = drive[:, :, 0], drive[:, :, 1], drive[:, :, 2]           # (B, T, n)
-            frames = problem.robot_kernels.frames.numpy(q, qd, qdd, parameters[:, None, :])
+            return self.problem.robot_kernels.frames.numpy(q, qd, qdd,
+                                                           parameters[:, None, :])
+
+    @cached_property
+    def _angle_rows(self) -> np.ndarray:
+        """Columns of the frame kernel holding a roll or a yaw (wrapped to (-π, π])."""
+        names = self.problem.robot.output_names
+        return np.array([i for i, n in enumerate(names)
+                         if n.endswith("_roll") or n.endswith("_yaw")], dtype=int)
+
+    @cached_property
+    def _reference_angles(self) -> np.ndarray:
+        """Roll and yaw of the nominal robot at every time, ``(T, n_angles)``: each
+        sample's angle is reported on the branch within π of them."""
+        parameters, drive = self._drive(self.problem.nominal_random[:, None])
+        return self._frames(parameters, drive)[0, :, 0][:, self._angle_rows]
+
+    def solve(self, x) -> Solution:
+        parameters, drive = self._drive(x)
+        frames = self._frames(parameters, drive)
+        if self._angle_rows.size:
+            # atan2 wraps at ±π: a sample just across the cut from the nominal robot would
+            # read 2π away and break the expansion. Unwrap towards the nominal angle.
+            reference = self._reference_angles
+            angles = frames[:, :, 0][..., self._angle_rows]
+            frames[:, :, 0, self._angle_rows] = reference + np.mod(
+                angles - reference + np.pi, 2 * np.pi) - np.pi
         index = self.quantity_set.coordinate_index
         values = {}
         for row, level in enumerate(self.levels):
@@ -130,6 +163,11 @@ class SerialRobot(Model):
 
     def galerkin_coefficients(self, method, setup, screened):
         problem, basis = self.problem, setup.basis
+        if problem.robot.orientation:
+            # Angles from atan2 are unwrapped per sample towards the nominal one (solve),
+            # which PC arithmetic cannot do: project the node solution instead (the screen
+            # solved every node in full), as for the open chains of KinematicChain.
+            return setup.project_solution(screened), {"scheme": "projection at the nodes"}
         random = [PolynomialChaos.variable(basis, j) for j in range(basis.n_vars)]
         times = np.zeros(1) if self.times is None else self.times
         with np.errstate(all="ignore"):
