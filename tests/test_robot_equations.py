@@ -10,7 +10,6 @@ path production uses.
 from __future__ import annotations
 
 import functools
-import time
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
@@ -541,38 +540,22 @@ def test_programs_are_straight_line_and_division_free():
     assert still.assignments == () and still.result[1:, :] == sympy.zeros(2, 3)
 
 
-def _timed(robot, build):
-    """Seconds to build (from a fresh ChainEquations) and to lambdify ``build``'s programs,
-    with every quantity of KEYS[robot] uncertain."""
+def _program_sizes(robot, build) -> list:
+    """Assignments of ``build``'s programs, every quantity of KEYS[robot] uncertain."""
     description = parse_urdf((ROBOTS / f"{robot}.urdf").read_text())
     n = len(description.movable_joints)
     q, qd, qdd = (list(sympy.symbols(f"{g}0:{n}")) for g in ("q", "qd", "qdd"))
     s = [sympy.Symbol(f"s{k}") for k in range(len(KEYS[robot]))]
-    groups = [("q", q), ("qd", qd), ("qdd", qdd), ("s", s)]
-    start = time.perf_counter()
     equations = ChainEquations(description, dict(zip(KEYS[robot], s)), q, qd, qdd)
-    programs = build(equations)
-    built = time.perf_counter()
-    for program in programs:
-        Kernel("timed", program.result, groups, False, program.assignments).generate()
-    done = time.perf_counter()
-    return built - start, done - built, [len(p.assignments) for p in programs]
+    return [len(p.assignments) for p in build(equations)]
 
 
-def test_building_and_lambdifying_is_fast():
-    """The Panda's M and N and the UR5's frame kinematics, every quantity of KEYS uncertain
-    (linear in the joints: a few hundred assignments each)."""
-    built, lambdified, sizes = _timed("panda", lambda e: (e.mass_matrix(), e.bias()))
-    print(f"\nPanda M and N ({len(KEYS['panda'])} quantities): built in {built:.2f} s, "
-          f"lambdified in {lambdified:.2f} s ({' + '.join(map(str, sizes))} assignments)")
-    assert sum(sizes) < 1500
-    # The target is under 2 s (about 1.3 s here); the margin is for slow, loaded machines:
-    # what this guards against is growth beyond linear (expanded expressions).
-    assert built + lambdified < 6.0
-    built, lambdified, sizes = _timed("ur5", lambda e: (e.frame_kinematics(["tool0"]),))
-    print(f"UR5 kinematics of tool0 ({len(KEYS['ur5'])} quantities): built in {built:.2f} s, "
-          f"lambdified in {lambdified:.2f} s ({sizes[0]} assignments)")
-    assert sizes[0] < 500
+def test_programs_grow_linearly_not_by_expansion():
+    """The Panda's M and N and the UR5's frame kinematics, every quantity of KEYS uncertain,
+    are a few hundred assignments each (expanded expressions would be thousands of terms);
+    their build and generation times are printed by benchmarks/bench_robots.py."""
+    assert sum(_program_sizes("panda", lambda e: (e.mass_matrix(), e.bias()))) < 1500
+    assert _program_sizes("ur5", lambda e: (e.frame_kinematics(["tool0"]),))[0] < 500
 
 
 def test_invalid_input_is_refused():

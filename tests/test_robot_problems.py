@@ -295,6 +295,7 @@ def test_unphysical_link_masses_stop_the_run_naming_the_link(tmp_path):
     shutil.copy(PANDA, tmp_path / "panda.urdf")
     text = (EXAMPLES / "panda_payload_ctc.toml").read_text().replace(
         "robots/panda.urdf", "panda.urdf").replace("steps = 201", "steps = 11")
+    text += 'motion = "closed-form"\n'  # the plant's exact motion: no integration needed
     text = text.replace('"panda_link3.mass" = { distribution = "uniform", low = "0.95*nominal", '
                         'high = "1.05*nominal" }',
                         '"panda_link3.mass" = { distribution = "normal", mean = "nominal", '

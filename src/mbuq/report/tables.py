@@ -87,26 +87,22 @@ def format_result(result) -> str:
     columns += ["stderr(mean)", "stderr(std)"] if mc else ["top Sobol total"]
     if estimated:
         columns += ["est.err(mean)", "est.err(std)"]
-    width = 16
     name_width = max([len(level) for level in result.results]
                      + [len(n) + 2 for qs in result.results.values() for n in qs])
-    for level, quantities in result.results.items():
+    rows = {level: [(name, _row(q, timed, mc, estimated)) for name, q in quantities.items()]
+            for level, quantities in result.results.items()}
+    # Every column is as wide as its longest entry (a Sobol index names a random
+    # variable, e.g. a robot's "elbow_joint.origin.z"), and at least 16.
+    widths = [max([16, len(c) + 1] + [len(row[i]) + 1 for table in rows.values()
+                                      for _, row in table])
+              for i, c in enumerate(columns)]
+    for level, table in rows.items():
         lines.append("")
-        lines.append(f"{level:<{name_width}}" + "".join(f"{c:>{width}}" for c in columns))
-        for name, q in quantities.items():
-            mean, std = np.atleast_1d(q.mean), np.atleast_1d(q.std)
-            row = [_number(mean[-1]), _number(std[-1])]
-            if timed:
-                row.append(_number(np.nanmax(std)) if np.any(np.isfinite(std)) else "nan")
-            if mc:
-                row += [_number(np.atleast_1d(q.stderr_mean)[-1]),
-                        _number(np.atleast_1d(q.stderr_std)[-1])]
-            else:
-                row.append(_top_sobol(q))
-            if estimated:
-                relative = relative_error_estimate(q)
-                row += ["-", "-"] if relative is None else [_relative(r) for r in relative]
-            lines.append(f"  {name:<{name_width - 2}}" + "".join(f"{c:>{width}}" for c in row))
+        lines.append(f"{level:<{name_width}}"
+                     + "".join(f"{c:>{w}}" for c, w in zip(columns, widths)))
+        for name, row in table:
+            lines.append(f"  {name:<{name_width - 2}}"
+                         + "".join(f"{c:>{w}}" for c, w in zip(row, widths)))
     if estimated:
         lines.append("")
         lines.append(f"est.err: a-posteriori error estimate ({_estimator(result)}), the largest "
@@ -116,6 +112,23 @@ def format_result(result) -> str:
     for warning in getattr(result, "warnings", ()):
         lines.append(f"warning: {warning}")
     return "\n".join(lines)
+
+
+def _row(q, timed: bool, mc: bool, estimated: bool) -> list:
+    """The table cells of one quantity (see :func:`format_result`)."""
+    mean, std = np.atleast_1d(q.mean), np.atleast_1d(q.std)
+    row = [_number(mean[-1]), _number(std[-1])]
+    if timed:
+        row.append(_number(np.nanmax(std)) if np.any(np.isfinite(std)) else "nan")
+    if mc:
+        row += [_number(np.atleast_1d(q.stderr_mean)[-1]),
+                _number(np.atleast_1d(q.stderr_std)[-1])]
+    else:
+        row.append(_top_sobol(q))
+    if estimated:
+        relative = relative_error_estimate(q)
+        row += ["-", "-"] if relative is None else [_relative(r) for r in relative]
+    return row
 
 
 def _estimator(result) -> str:
