@@ -148,10 +148,14 @@ class RobotKernels:
     def inertials(self) -> Kernel:
         """Mass (kg) and inertia about the centre of mass (kg m²) of
         :attr:`RobotSpec.inertial_links`, one row each."""
+        return self._inertial_kernel("inertials", self.spec.inertial_links)
+
+    def _inertial_kernel(self, name: str, links) -> Kernel:
+        """Rows ``mass, ixx, iyy, izz, ixy, ixz, iyz`` of ``links``, in ``s``."""
         table = self.equations.link_inertials()
-        rows = [[table[link][0], *table[link][1]] for link in self.spec.inertial_links]
+        rows = [[table[link][0], *table[link][1]] for link in links]
         matrix = sympy.Matrix(rows) if rows else sympy.zeros(0, 7)
-        return Kernel("inertials", matrix, [("s", self.s)], vector=False)
+        return Kernel(name, matrix, [("s", self.s)], vector=False)
 
     def violations(self, parameters: np.ndarray) -> list:
         """Per parameter set (rows of ``parameters``, ``(B, m)``), what is unphysical in
@@ -175,13 +179,7 @@ class RobotKernels:
         found = []
         links = self.spec.inertial_links
         if links:
-            values = self.inertials.numpy(parameters)                     # (B, L, 7)
-            mass = values[..., 0]
-            ixx, iyy, izz, ixy, ixz, iyz = np.moveaxis(values[..., 1:], -1, 0)
-            tensor = np.stack([np.stack([ixx, ixy, ixz], -1), np.stack([ixy, iyy, iyz], -1),
-                               np.stack([ixz, iyz, izz], -1)], -2)       # (B, L, 3, 3)
-            finite = np.all(np.isfinite(values), axis=-1)
-            moments = np.linalg.eigvalsh(np.where(finite[..., None, None], tensor, 0.0))
+            mass, moments, finite = _principal(self.inertials.numpy(parameters))
             total = moments.sum(axis=-1, keepdims=True)
             triangle = np.all(2.0 * moments <= total * (1.0 + TRIANGLE_TOLERANCE), axis=-1)
             wrong = ~finite | ~(mass > 0) | ~(moments[..., 0] > 0) | ~triangle
@@ -221,13 +219,7 @@ class RobotKernels:
         parameters = np.atleast_2d(np.asarray(parameters, dtype=float))
         n = len(self.spec.description.movable_joints)
         links, bodies = self._moving_links
-        values = self._moving_inertials.numpy(parameters)                     # (B, L, 7)
-        mass = values[..., 0]
-        ixx, iyy, izz, ixy, ixz, iyz = np.moveaxis(values[..., 1:], -1, 0)
-        tensor = np.stack([np.stack([ixx, ixy, ixz], -1), np.stack([ixy, iyy, iyz], -1),
-                           np.stack([ixz, iyz, izz], -1)], -2)
-        finite = np.all(np.isfinite(values), axis=-1)
-        moments = np.linalg.eigvalsh(np.where(finite[..., None, None], tensor, 0.0))
+        mass, moments, finite = _principal(self._moving_inertials.numpy(parameters))
         definite = finite & (mass > 0) & (moments[..., 0] > 0)
         semidefinite = finite & (mass >= 0) & (moments[..., 0] >= 0)
         ok = np.all(semidefinite, axis=1)
@@ -247,10 +239,7 @@ class RobotKernels:
 
     @cached_property
     def _moving_inertials(self) -> Kernel:
-        table = self.equations.link_inertials()
-        rows = [[table[link][0], *table[link][1]] for link in self._moving_links[0]]
-        matrix = sympy.Matrix(rows) if rows else sympy.zeros(0, 7)
-        return Kernel("moving inertials", matrix, [("s", self.s)], vector=False)
+        return self._inertial_kernel("moving inertials", self._moving_links[0])
 
     def payloads_mass(self, parameters: np.ndarray) -> list:
         """``[(link, masses (B,))]`` of the payloads (kg)."""
@@ -273,3 +262,16 @@ class RobotKernels:
         program = self.equations.bias()
         return Kernel("bias", program.result, [("q", self.q), ("qd", self.qd), ("s", self.s)],
                       vector=True, assignments=program.assignments)
+
+
+def _principal(values: np.ndarray) -> tuple:
+    """Masses ``(B, L)``, principal moments ``(B, L, 3)`` (ascending; 0 where not finite)
+    and finiteness ``(B, L)`` of inertial rows ``(B, L, 7)``: mass, then the URDF's
+    ``ixx, iyy, izz, ixy, ixz, iyz`` (the tensor's entries)."""
+    mass = values[..., 0]
+    ixx, iyy, izz, ixy, ixz, iyz = np.moveaxis(values[..., 1:], -1, 0)
+    tensor = np.stack([np.stack([ixx, ixy, ixz], -1), np.stack([ixy, iyy, iyz], -1),
+                       np.stack([ixz, iyz, izz], -1)], -2)                    # (B, L, 3, 3)
+    finite = np.all(np.isfinite(values), axis=-1)
+    moments = np.linalg.eigvalsh(np.where(finite[..., None, None], tensor, 0.0))
+    return mass, moments, finite
