@@ -121,6 +121,17 @@ def test_control_monte_carlo_on_the_cluster_gives_the_serial_result(client):
     assert_identical(on_dask, serial)
 
 
+@pytest.mark.slow  # in CI's `pytest -m slow` run; seconds each
+def test_robot_monte_carlo_on_the_cluster_gives_the_serial_result(client):
+    # A URDF robot's problem (its URDF read where the file is) ships to the workers too.
+    problem = mbuq.load(EXAMPLES / "ur5_tolerances.toml")
+    options = {"samples": 600, "seed": 5, "block": 200}
+    serial = propagate(problem, "monte-carlo", **options)
+    on_dask = propagate(problem, "monte-carlo", executor=client, **options)
+    assert on_dask.extra["blocks"] == 3
+    assert_identical(on_dask, serial)
+
+
 def test_a_failed_block_is_retried_and_counted_once(problem, serial, client, tmp_path,
                                                     monkeypatch):
     calls = {}
