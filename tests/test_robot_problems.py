@@ -329,3 +329,103 @@ def test_roll_near_pi_stays_on_one_branch(tmp_path):
                   for d in problem.distributions]))
     roll = samples.values["position"][problem.robot.output_names.index("tool0_roll") + 2]
     assert np.ptp(roll) < 0.05
+
+
+# -- found by a new user's trial ----------------------------------------------------------
+ONE_JOINT = ("<robot name='r'><link name='base'/><joint name='{joint}' type='revolute'>"
+             "<parent link='base'/><child link='{link}'/><origin xyz='0 0 0.1' rpy='{rpy}'/>"
+             "<axis xyz='1 0 0'/></joint><link name='{link}'>{inertial}</link></robot>")
+INERTIAL = ("<inertial><mass value='{mass}'/><inertia ixx='0.01' iyy='0.01' izz='0.01' "
+            "ixy='0' ixz='0' iyz='0'/></inertial>")
+
+
+def one_joint(tmp_path, body: str, joint="j1", link="l1", rpy="0 0 0", mass=1.0):
+    (tmp_path / "r.urdf").write_text(ONE_JOINT.format(
+        joint=joint, link=link, rpy=rpy, inertial=INERTIAL.format(mass=mass)))
+    path = tmp_path / "p.toml"
+    path.write_text('[robot]\nurdf = "r.urdf"\n' + body)
+    return path
+
+
+def test_a_frame_at_gimbal_lock_for_every_q_is_a_failed_sample_not_a_crash(tmp_path):
+    path = one_joint(tmp_path, 'frames = ["l1"]\norientation = true\n[parameters]\n'
+                     'd = { distribution = "uniform", low = -0.01, high = 0.01 }\n'
+                     '[coordinates]\nj1 = { driven = true, value = "0.3 + d" }\n',
+                     rpy="0 1.5707963267948966 0")
+    assert main(["check", str(path)]) == 3
+    assert main(["run", str(path)]) == 3
+
+
+def test_an_output_may_not_take_a_joints_name(tmp_path):
+    path = one_joint(tmp_path, 'frames = ["a"]\n[coordinates]\n'
+                     'a_x = { driven = true, value = "0.5" }\n', joint="a_x", link="a")
+    with pytest.raises(ProblemFileError, match="the output 'a_x' of frame 'a' has the name of a "
+                                               "joint"):
+        mbuq.load(path)
+
+
+def test_order_zero_galerkin_is_the_nominal_robot(tmp_path):
+    problem = mbuq.load(EXAMPLES / "ur5_tolerances.toml")
+    result = mbuq.propagate(problem, "galerkin", order=0)
+    nominal = mbuq.engine.model_for(problem).solve(problem.nominal_random[:, None])
+    index = mbuq.engine.model_for(problem).quantities.index("tool0_x")
+    np.testing.assert_allclose(result["position"]["tool0_x"].mean,
+                               nominal.values["position"][index, :, 0], rtol=1e-14)
+    assert np.all(np.asarray(result["position"]["tool0_x"].std) == 0)
+
+
+@pytest.mark.parametrize("uncertain, expected", [
+    ('"upper_arm_link.mass" = 1e300', "describes no robot"),
+    ('"upper_arm_link.mass" = { distribution = "normal", mean = 1e300, std = 1.0 }',
+     "describes no robot"),
+    ('"elbow_joint.origin.z" = "wrist_1_joint.origin.z"',
+     "define a parameter in [parameters] and use it in both"),
+])
+def test_uncertain_values_that_describe_no_robot_are_refused(tmp_path, uncertain, expected):
+    with pytest.raises(ProblemFileError, match="robot.uncertain") as info:
+        mbuq.load(ur5_control(tmp_path, uncertain))
+    assert expected in str(info.value)
+
+
+def test_an_unquoted_key_gets_a_hint(tmp_path):
+    path = ur5_control(tmp_path, 'upper_arm_link.mass = { distribution = "uniform", '
+                                 'low = 1.0, high = 2.0 }')
+    with pytest.raises(ProblemFileError, match="quote keys with dots"):
+        mbuq.load(path)
+
+
+def test_the_urdfs_own_unphysical_inertials_are_refused_by_link(tmp_path):
+    body = ('[coordinates]\nj1 = {}\n[trajectory]\nj1 = "sin(t)"\n[control]\n'
+            'law = "computed-torque"\nkp = 100.0\nkd = 20.0\n[time]\nstart = 0.0\n'
+            'stop = 1.0\nsteps = 11\n')
+    with pytest.raises(ProblemFileError, match="link l1: mass -0.1 kg is negative in the URDF"):
+        mbuq.load(one_joint(tmp_path, body, mass=-0.1))
+    with pytest.raises(ProblemFileError, match="robot.payload.mass: unphysical at the nominal"):
+        mbuq.load(one_joint(tmp_path, body + '[robot.payload]\nlink = "l1"\nmass = -1.0\n'))
+
+
+def test_a_link_and_a_joint_may_share_a_name(tmp_path):
+    body = ('[parameters]\nm = { distribution = "uniform", low = 0.9, high = 1.1 }\n'
+            '[robot.uncertain]\n"l1.mass" = "m"\n"l1.origin.z" = 0.2\n'
+            '[coordinates]\nl1 = {}\n[trajectory]\nl1 = "sin(t)"\n[control]\n'
+            'law = "computed-torque"\nkp = 100.0\nkd = 20.0\n[time]\nstart = 0.0\n'
+            'stop = 1.0\nsteps = 11\n')
+    problem = mbuq.load(one_joint(tmp_path, body, joint="l1", link="l1"))
+    assert problem.parameter_names == ("m", "l1.mass", "l1.origin.z")
+
+
+def test_a_normal_mass_that_goes_negative_is_refused_at_every_order(tmp_path):
+    path = ur5_control(tmp_path, '"forearm_link.mass" = { distribution = "normal", mean = '
+                                 '"nominal", std = 1.0 }').read_text()
+    text = path.replace('"forearm_link.mass" = { distribution = "uniform", low = "0.95*nominal",'
+                        ' high = "1.05*nominal" }\n', "").replace("steps = 101", "steps = 11")
+    problem = mbuq.loads(text, source=str(tmp_path / "c.toml"))
+    for order in (1, 2):
+        with pytest.raises(NonPhysicalParameterError, match="link forearm_link: mass -"):
+            mbuq.propagate(problem, "nisp", order=order)
+
+
+def test_the_numba_backend_is_an_invalid_option_for_robots():
+    problem = mbuq.load(EXAMPLES / "ur5_tolerances.toml")
+    with pytest.raises(mbuq.errors.OptionError, match="has no compiled kernel"):
+        mbuq.propagate(problem, "monte-carlo", samples=10, seed=1, backend="numba")

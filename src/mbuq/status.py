@@ -54,7 +54,8 @@ _REASONS = {
     Status.SINGULAR: "singular configuration (Phi_u is singular, or det Phi_u changes sign "
                      "along the motion: a singular passage)",
     Status.INVALID_INPUT: "parameters, driven values, guess or an output are not finite (an "
-                          "output may be undefined there, e.g. a ratio over a zero velocity)",
+                          "output may be undefined there, e.g. a ratio over a zero velocity, "
+                          "or a frame's roll and yaw at gimbal lock)",
     Status.NON_PHYSICAL: "unphysical parameters (the mass matrix is not positive definite, or "
                          "a link's mass or inertia is not physical)",
     Status.BRANCH_LOST: "continuation lost the assembly branch (the solution jumped between "

@@ -213,7 +213,11 @@ def tail_estimate(coefficients: dict, basis) -> Estimate:
             converging = rate < 1
             safe = np.where(converging, rate, 0.0)
             tail = np.maximum(energy[top], safe * energy[top - 1]) * (safe / (1 - safe))
-            err = np.where(converging, np.sqrt(var + tail) - std, std)
+            # sqrt(σ² + T) - σ written without the cancellation that zeroes it when T
+            # is below σ²'s rounding.
+            with np.errstate(divide="ignore", invalid="ignore"):
+                grown = np.where(tail > 0, tail / (np.sqrt(var + tail) + std), 0.0)
+            err = np.where(converging, grown, std)
         else:
             err = std
         levels[level] = (err.copy(), err)

@@ -87,8 +87,10 @@ def _kernel(model, backend):
         return None, "numpy", str(exc)
     if kernel is None:
         if backend == "numba":
-            raise BackendError(f"backend='numba': problem {model.name!r} ({model.kind}) has no "
-                               "compiled kernel; use backend='numpy'")
+            # The option does not apply to this kind (an invalid flag, exit 2), unlike a
+            # kernel that fails to build for this problem (BackendError, exit 3).
+            raise OptionError(f"backend='numba': problem {model.name!r} ({model.kind}) has no "
+                              "compiled kernel; use backend='numpy' or 'auto'")
         return None, "numpy", f"no compiled kernel for {model.kind} problems"
     return kernel, "numba", None
 

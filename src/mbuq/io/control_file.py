@@ -264,9 +264,14 @@ def _check_mass_matrix(loader, problem: Problem) -> None:
                          "the kinetic energy must be quadratic in the velocities")
     key = "dynamics.kinetic" if problem.robot is None else "robot.urdf"
     nominal = problem.nominal_parameters
-    wrong = model.violations(nominal[None, :])[0]
-    if wrong:
-        raise loader.err(key, None, f"unphysical at the nominal parameters: {'; '.join(wrong)}")
+    for where, wrong in ((key, model.fixed_violations()),
+                         ("robot.uncertain", [w for w in model.violations(nominal[None, :])[0]
+                                              if not w.startswith("payload")]),
+                         ("robot.payload.mass", [w for w in model.violations(nominal[None, :])[0]
+                                                 if w.startswith("payload")])):
+        if wrong:
+            raise loader.err(where, None, f"unphysical at the nominal parameters: "
+                                          f"{'; '.join(wrong)}")
     times = problem.control.time
     q_d = model.desired(times)[:, 0]
     mass = model.mass.numpy(q_d, nominal)

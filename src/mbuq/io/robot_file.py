@@ -23,7 +23,7 @@ import sympy
 
 from ..model.expressions import numeric_value, parse_value
 from ..model.problem import Parameter, Problem, RandomVariable
-from ..model.robot import COM_ATTRIBUTES
+from ..model.robot import COM_ATTRIBUTES, MAX_MAGNITUDE
 from ..model.robot_equations import Payload
 from ..model.robot_spec import STANDARD_GRAVITY, RobotSpec
 from .control_file import control_problem_from
@@ -99,6 +99,14 @@ def robot_problem(loader, name: str, description: str) -> Problem:
     if not isinstance(orientation, bool):
         raise loader.err("robot.orientation", orientation, "expected true or false")
     coordinates = _driven(loader, robot)
+    spec = RobotSpec(robot, quantities, payload, gravity, frames, orientation)
+    for output in spec.output_names:
+        if output in loader.declared:
+            section = loader.declared[output]
+            raise loader.err("robot.frames", list(frames), f"the output {output!r} of frame "
+                             f"{output.rsplit('_', 1)[0]!r} has the name of a "
+                             f"{'joint' if section == 'coordinates' else 'name'} declared in "
+                             f"[{section}]; a result names each quantity once: rename one")
     return Problem(
         name=name,
         source=loader.source,
@@ -111,7 +119,7 @@ def robot_problem(loader, name: str, description: str) -> Problem:
         motion=loader.motion(),
         analysis=loader.analysis("robot"),
         description=description,
-        robot=RobotSpec(robot, quantities, payload, gravity, frames, orientation),
+        robot=spec,
     )
 
 
@@ -191,6 +199,9 @@ def _quantity(loader, key: str, where: str, value, names: dict, forbidden: dict,
     constants = {} if nominal is None else {NOMINAL: sympy.Float(nominal)}
     if isinstance(value, dict):
         dist = loader.distribution(where, value, names=constants)
+        if max(abs(dist.mean), dist.std) > MAX_MAGNITUDE:
+            raise loader.err(where, value, f"mean or std of magnitude above {MAX_MAGNITUDE:g} "
+                                           "(SI units) describes no robot; rescale")
         loader.declared[key], loader.symbols[key] = "robot", symbol
         loader.means[symbol] = dist.mean
         return (Parameter(key, "distribution", symbol, symbol, dist),
@@ -203,6 +214,10 @@ def _quantity(loader, key: str, where: str, value, names: dict, forbidden: dict,
     number = numeric_value(resolved, loader.means)
     if not math.isfinite(number):
         raise loader.err(where, value, f"its nominal value is not a finite number ({number})")
+    if abs(number) > MAX_MAGNITUDE:
+        raise loader.err(where, value, f"its nominal value {number:g} is above "
+                                       f"{MAX_MAGNITUDE:g} in magnitude (SI units) and describes "
+                                       "no robot; rescale")
     loader.declared[key], loader.symbols[key] = "robot", symbol
     kind = "expression" if resolved.free_symbols else "number"
     return Parameter(key, kind, expr, resolved), None
@@ -216,11 +231,19 @@ def _uncertain(loader, raw: dict, robot, parameters: list) -> tuple:
     forbidden = loader.forbidden(("germs", "parameters"), time=False,
                                  context="[robot.uncertain]")
     quantities, out, rvs = {}, [], []
+    keys = robot.quantity_keys()
     for key, value in table.items():
         where = f'robot.uncertain."{key}"'
         why = robot.check_key(key)
         if why is not None:
+            if isinstance(value, dict) and any(isinstance(v, dict) for v in value.values()):
+                why += ("; quote keys with dots (\"elbow_joint.origin.z\" = ...): unquoted, "
+                        "TOML reads them as nested tables")
             raise loader.err(where, None, why)
+        if isinstance(value, str) and any(k in value for k in keys):
+            raise loader.err(where, value, "a URDF quantity cannot be used in an expression; "
+                             "to tie two quantities together, define a parameter in "
+                             "[parameters] and use it in both")
         owner, _, attribute = key.partition(".")
         if attribute == "mass" and robot.nominal(key) == 0.0 and not any(
                 k.startswith(f"{owner}.inertia.") for k in table):

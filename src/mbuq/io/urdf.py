@@ -21,7 +21,7 @@ import xml.etree.ElementTree as ET
 from pathlib import Path
 
 from ..errors import ProblemFileError
-from ..model.robot import MOVABLE, Inertial, Joint, Link, RobotDescription
+from ..model.robot import MAX_MAGNITUDE, MOVABLE, Inertial, Joint, Link, RobotDescription
 
 __all__ = ["read_urdf", "parse_urdf", "MAX_URDF_BYTES"]
 
@@ -90,11 +90,15 @@ class _Reader:
         try:
             values = tuple(float(p) for p in parts)
         except ValueError:
-            raise self.err(where, f"{text!r} is not {count} numbers") from None
+            what = "a number" if count == 1 else f"{count} numbers"
+            raise self.err(where, f"{text!r} is not {what}") from None
         if len(values) != count:
             raise self.err(where, f"{text!r}: expected {count} numbers, got {len(values)}")
         if not all(math.isfinite(v) for v in values):
             raise self.err(where, f"{text!r}: expected finite numbers")
+        if any(abs(v) > MAX_MAGNITUDE for v in values):
+            raise self.err(where, f"{text!r}: a magnitude above {MAX_MAGNITUDE:g} (SI units) "
+                                  "describes no robot; rescale")
         return values
 
     def number(self, where: str, text, default: float) -> float:
@@ -142,7 +146,8 @@ class _Reader:
                 raise self.err(where, f"type {kind!r}: floating bases and planar joints are "
                                       "not supported (mbuq takes fixed-base serial robots)")
             if kind not in MOVABLE + ("fixed",):
-                raise self.err(where, f"type {kind!r}; expected one of "
+                shown = "has no type" if kind is None else f"type {kind!r}"
+                raise self.err(where, f"{shown}; expected one of "
                                       f"{list(MOVABLE + ('fixed',))}")
             if element.find("mimic") is not None:
                 raise self.err(where, "mimic joints are not supported (each movable joint "

@@ -233,6 +233,10 @@ class DynamicsModel:
         """What is unphysical in each parameter set beyond the mass matrix: nothing."""
         return [[] for _ in range(np.atleast_2d(parameters).shape[0])]
 
+    def fixed_violations(self) -> list:
+        """What is unphysical whatever the parameters: nothing an energy can say."""
+        return []
+
     def prepare(self) -> None:
         """Generate every kernel now (so that timings exclude code generation)."""
         for kernel in (self.mass, self.bias, self.trajectory):

@@ -36,6 +36,7 @@ __all__ = [
     "ORIGIN_ATTRIBUTES",
     "COM_ATTRIBUTES",
     "INERTIA_ATTRIBUTES",
+    "MAX_MAGNITUDE",
 ]
 
 #: Joint types that are coordinates (``continuous``: an unbounded revolute angle).
@@ -46,6 +47,10 @@ ORIGIN_ATTRIBUTES = ("x", "y", "z", "roll", "pitch", "yaw")
 COM_ATTRIBUTES = ("x", "y", "z")
 #: Attributes of ``<link>.inertia`` (kg m², about the centre of mass).
 INERTIA_ATTRIBUTES = ("ixx", "iyy", "izz", "ixy", "ixz", "iyz")
+#: Largest magnitude of a URDF number or an uncertain quantity's value (SI units): far
+#: beyond any robot, and far below where the products of the equations (a mass times a
+#: squared length and velocity) and the squares of the statistics overflow.
+MAX_MAGNITUDE = 1e100
 
 
 @dataclass(frozen=True)
@@ -182,25 +187,29 @@ class RobotDescription:
 
     def check_key(self, key: str) -> str | None:
         """None if ``key`` names a quantity of this robot, else why not (with the valid
-        names)."""
+        names). ``origin`` keys name joints, the others links (a link and a joint may
+        share a name in a URDF)."""
         owner, _, attribute = key.partition(".")
-        joints = {j.name: j for j in self.joints}
-        if owner in joints:
-            group, _, part = attribute.partition(".")
-            if group != "origin" or part not in ORIGIN_ATTRIBUTES:
-                return (f"joint {owner!r} has the uncertain quantities "
-                        f"{[f'{owner}.origin.{a}' for a in ORIGIN_ATTRIBUTES]}")
+        group, _, part = attribute.partition(".")
+        joints = set(self.joint_names)
+        valid = {"com": COM_ATTRIBUTES, "inertia": INERTIA_ATTRIBUTES}
+        if group == "origin" and owner in joints:
+            if part in ORIGIN_ATTRIBUTES:
+                return None
+            return (f"joint {owner!r} has the uncertain quantities "
+                    f"{[f'{owner}.origin.{a}' for a in ORIGIN_ATTRIBUTES]}")
+        if owner in self.links and (attribute == "mass" or (group in valid
+                                                             and part in valid[group])):
             return None
         if owner in self.links:
-            if attribute == "mass":
-                return None
-            group, _, part = attribute.partition(".")
-            valid = {"com": COM_ATTRIBUTES, "inertia": INERTIA_ATTRIBUTES}
-            if group in valid and part in valid[group]:
-                return None
             names = [f"{owner}.mass"] + [f"{owner}.{g}.{a}" for g, attrs in valid.items()
                                          for a in attrs]
+            if owner in joints:
+                names = [f"{owner}.origin.{a}" for a in ORIGIN_ATTRIBUTES] + names
             return f"link {owner!r} has the uncertain quantities {names}"
+        if owner in joints:
+            return (f"joint {owner!r} has the uncertain quantities "
+                    f"{[f'{owner}.origin.{a}' for a in ORIGIN_ATTRIBUTES]}")
         return (f"{owner!r} is neither a link nor a joint of {self.source}; links: "
                 f"{list(self.links)}; joints: {list(self.joint_names)}")
 
@@ -208,10 +217,9 @@ class RobotDescription:
         """The URDF's value of ``key`` (0 for the inertial quantities of a massless link)."""
         owner, _, attribute = key.partition(".")
         group, _, part = attribute.partition(".")
-        for joint in self.joints:
-            if joint.name == owner:
-                i = ORIGIN_ATTRIBUTES.index(part)
-                return float((joint.xyz + joint.rpy)[i])
+        if group == "origin":
+            joint = next(j for j in self.joints if j.name == owner)
+            return float((joint.xyz + joint.rpy)[ORIGIN_ATTRIBUTES.index(part)])
         inertial = self.links[owner].inertial
         if inertial is None:
             return 0.0

@@ -81,3 +81,8 @@ class RobotDynamicsModel(DynamicsModel):
     def violations(self, parameters: np.ndarray) -> list:
         """Per parameter set, what is unphysical in the uncertain inertials."""
         return self.problem.robot_kernels.violations(parameters)
+
+    def fixed_violations(self) -> list:
+        """What is unphysical in the URDF's own inertials (links no uncertain quantity
+        touches), at the nominal parameters."""
+        return self.problem.robot_kernels.urdf_violations(self.problem.nominal_parameters)

@@ -627,7 +627,9 @@ class ChainEquations:
             u = rec.matTvec(Rz, w, "u")
             du = rec.matTvec(Rz, dw, "du")
             # The singular factor of the roll and yaw rates (see Notes).
-            inverse_cp = rec.let(1 / cp, "icp")
+            # A frame at gimbal lock for every q (cp the number 0) has no roll or yaw rate:
+            # NaN, which the model reports as an invalid sample, not sympy's zoo.
+            inverse_cp = sympy.nan if cp == 0 else rec.let(1 / cp, "icp")
             rd = rec.let(u[0] * inverse_cp, "rd")
             pd = u[1]
             yd = rec.let(u[2] + rd * sp, "yd")

@@ -168,6 +168,32 @@ class RobotKernels:
             out[row].append(text)
         return out
 
+    def urdf_violations(self, parameters: np.ndarray) -> list:
+        """What is unphysical, at one parameter set ``(m,)``, in the inertials of the moving
+        links that no uncertain quantity touches: a negative mass, an indefinite inertia,
+        broken triangle inequalities (the URDF's own numbers; a massless link with zero
+        inertia is fine). Strings naming each link."""
+        links, _ = self._moving_links
+        mass, moments, finite = _principal(self._moving_inertials.numpy(
+            np.atleast_2d(np.asarray(parameters, dtype=float))))
+        uncertain = set(self.spec.inertial_links)
+        out = []
+        for j, link in enumerate(links):
+            if link in uncertain:
+                continue  # checked at every node and sample (violations)
+            m, moment = mass[0, j], moments[0, j]
+            size = max(abs(moment).max(), 1e-300)
+            shown = ", ".join(f"{v:.6g}" for v in moment)
+            if not finite[0, j] or m < 0:
+                out.append(f"link {link}: mass {m:.6g} kg is negative in the URDF")
+            elif moment[0] < -1e-12 * size:
+                out.append(f"link {link}: inertia is not positive semidefinite in the URDF "
+                           f"(principal moments {shown} kg m²)")
+            elif 2 * moment.max() > moment.sum() * (1 + TRIANGLE_TOLERANCE) + 1e-12 * size:
+                out.append(f"link {link}: principal moments {shown} kg m² in the URDF break "
+                           "the triangle inequality I_i <= I_j + I_k")
+        return out
+
     def admissible(self, parameters: np.ndarray) -> np.ndarray:
         """Whether every uncertain inertial is physical, per parameter set, ``(B,)``."""
         return ~self._check(parameters, messages=False)[0]
@@ -273,5 +299,10 @@ def _principal(values: np.ndarray) -> tuple:
     tensor = np.stack([np.stack([ixx, ixy, ixz], -1), np.stack([ixy, iyy, iyz], -1),
                        np.stack([ixz, iyz, izz], -1)], -2)                    # (B, L, 3, 3)
     finite = np.all(np.isfinite(values), axis=-1)
-    moments = np.linalg.eigvalsh(np.where(finite[..., None, None], tensor, 0.0))
+    tensor = np.where(finite[..., None, None], tensor, 0.0)
+    # Scaled to unit size first: the signs and the triangle inequalities do not change,
+    # and huge entries (1e300) would not converge.
+    scale = np.max(np.abs(tensor), axis=(-2, -1))
+    scale = np.where(scale > 0, scale, 1.0)
+    moments = np.linalg.eigvalsh(tensor / scale[..., None, None]) * scale[..., None]
     return mass, moments, finite

@@ -38,8 +38,12 @@ from ..pce import PolynomialChaos
 from ..status import Status
 from .kinematic_chain import KINEMATIC_LEVELS
 
-__all__ = ["SerialRobot", "ROBOT_BATCH_POINTS"]
+__all__ = ["SerialRobot", "ROBOT_BATCH_POINTS", "GIMBAL_LOCK"]
 
+#: Closest approach of a frame's pitch to ±π/2 (rad) at which its roll and yaw are still
+#: reported: nearer, they are ill-defined (at the lock only their sum or difference is),
+#: their rates amplified by more than 1e6, and the sample is INVALID_INPUT.
+GIMBAL_LOCK = 1e-6
 #: Samples × time points evaluated together. The frame kernel keeps every intermediate
 #: of its program alive until it returns (a few hundred arrays for a 6-axis arm), so
 #: batches stay near the L2 cache rather than at the kinematic chain's 2^19.
@@ -134,6 +138,12 @@ class SerialRobot(Model):
                          if n.endswith("_roll") or n.endswith("_yaw")], dtype=int)
 
     @cached_property
+    def _pitch_rows(self) -> np.ndarray:
+        """Columns of the frame kernel holding a pitch."""
+        names = self.problem.robot.output_names
+        return np.array([i for i, n in enumerate(names) if n.endswith("_pitch")], dtype=int)
+
+    @cached_property
     def _reference_angles(self) -> np.ndarray:
         """Roll and yaw of the nominal robot at every time, ``(T, n_angles)``: each
         sample's angle is reported on the branch within π of them."""
@@ -158,6 +168,9 @@ class SerialRobot(Model):
                 np.concatenate([joints, frames[:, :, row]], axis=-1), (2, 1, 0)))
         finite = np.all(np.isfinite(drive), axis=(2, 3)) & np.all(np.isfinite(frames),
                                                                    axis=(2, 3))
+        if self._pitch_rows.size:
+            pitch = frames[:, :, 0][..., self._pitch_rows]
+            finite &= np.all(np.pi / 2 - np.abs(pitch) > GIMBAL_LOCK, axis=-1)
         status = np.where(finite.T, Status.OK, Status.INVALID_INPUT).astype(np.int8)
         return Solution(values, status)
 
@@ -168,7 +181,7 @@ class SerialRobot(Model):
             # which PC arithmetic cannot do: project the node solution instead (the screen
             # solved every node in full), as for the open chains of KinematicChain.
             return setup.project_solution(screened), {"scheme": "projection at the nodes"}
-        random = [PolynomialChaos.variable(basis, j) for j in range(basis.n_vars)]
+        random = PolynomialChaos.inputs(basis)
         times = np.zeros(1) if self.times is None else self.times
         with np.errstate(all="ignore"):
             parameters = problem.kernels.parameters(random)

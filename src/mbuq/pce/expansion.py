@@ -80,6 +80,16 @@ class PolynomialChaos(NDArrayOperatorsMixin):
             coefficients[0] += dist.loc
         return cls(coefficients, basis)
 
+    @classmethod
+    def inputs(cls, basis: Basis, physical: bool = True) -> list:
+        """The expansions of every random input, in order (:meth:`variable`); on a basis
+        of order 0 each is its projection on the constants, its mean (the Galerkin
+        arithmetic of order 0 then evaluates a function at the means)."""
+        if basis.order < 1:
+            return [cls.constant(d.mean if physical else d.germ_mean, basis)
+                    for d in basis.distributions]
+        return [cls.variable(basis, j, physical) for j in range(basis.n_vars)]
+
     # -- numpy-like attributes ----------------------------------------------
     @property
     def shape(self) -> tuple[int, ...]:
