@@ -27,7 +27,14 @@ def test_check_prints_problem_dof_jacobian_and_solution(capsys):
     assert "status: ok" in out
 
 
-@pytest.mark.parametrize("path", EXAMPLE_FILES, ids=lambda p: p.stem)
+#: Examples whose check integrates a six- or seven-axis closed loop (seconds each): in
+#: CI's `pytest -m slow` run.
+SLOW_CHECKS = ("panda_payload_ctc", "ur5_nominal_ctc")
+
+
+@pytest.mark.parametrize("path", [pytest.param(p, marks=pytest.mark.slow)
+                                  if p.stem in SLOW_CHECKS else p for p in EXAMPLE_FILES],
+                         ids=lambda p: p.stem)
 def test_check_every_example(path, capsys):
     assert main(["check", str(path)]) == 0
     out = capsys.readouterr().out

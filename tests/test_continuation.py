@@ -227,6 +227,7 @@ def test_a_smooth_step_is_taken_in_one_solve():
     assert np.allclose(end.u, np.sin(0.05))
 
 
+@pytest.mark.slow  # in CI's `pytest -m slow` run; seconds each
 def test_a_sample_does_not_depend_on_the_samples_solved_with_it():
     # Samples at the edge of assembly (L3 < 4 cannot turn the crank) need many sub-steps;
     # they must not use up the budget of valid samples in the same batch.

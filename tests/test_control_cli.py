@@ -85,6 +85,7 @@ def test_unphysical_normal_mass_is_refused_at_the_nodes(tmp_path, capsys):
         assert "not positive definite" in err and "m2=-" in err
 
 
+@pytest.mark.slow  # in CI's `pytest -m slow` run; seconds each
 def test_monte_carlo_refuses_or_drops_unphysical_masses(tmp_path, capsys):
     # m2 ~ U[-3, 5]: samples with a (too) negative forearm mass describe no robot; they are
     # refused (exit 3) at once, or left out with --drop-failed, never integrated.

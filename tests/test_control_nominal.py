@@ -73,6 +73,7 @@ def test_galerkin_converges_with_order(arm, reference):
     assert std_errors[1] < std_errors[0] / 10 and std_errors[1] > 1e-5
 
 
+@pytest.mark.slow  # in CI's `pytest -m slow` run; seconds each
 def test_monte_carlo_within_confidence_intervals(arm, reference):
     result = propagate(arm, "monte-carlo", samples=800, seed=4, chunk=400)
     assert result.extra["chunk"] == 400

@@ -293,6 +293,7 @@ def test_the_note_is_one_line_before_the_run_and_the_run_goes_on(monkeypatch, ca
     assert "theta2" in captured.out
 
 
+@pytest.mark.slow  # in CI's `pytest -m slow` run; seconds each
 def test_the_command_line_prints_the_note_at_once_and_keeps_running():
     # A real process: the note comes within seconds, then the run goes on until stopped.
     command = [sys.executable, "-m", "mbuq", "run", FOURBAR_1D, "--method", "monte-carlo",
@@ -339,6 +340,7 @@ def test_a_closed_port_fails_at_once(capsys):
     assert time.perf_counter() - start < 3.0
 
 
+@pytest.mark.slow  # in CI's `pytest -m slow` run; seconds each
 def test_a_web_server_is_not_a_scheduler(capsys):
     pytest.importorskip("distributed")
 

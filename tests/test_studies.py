@@ -110,6 +110,7 @@ def test_pce_converges_and_beats_monte_carlo(study):
     assert study.reference.check < 1e-12
 
 
+@pytest.mark.slow  # in CI's `pytest -m slow` run; seconds each
 def test_json_and_tables_agree_with_the_runs(study, written):
     doc = json.loads(Path(written["json"]).read_text())
     assert doc["orders"] == [1, 2, 3] and doc["samples"] == [200, 2000]
@@ -139,6 +140,7 @@ def test_json_and_tables_agree_with_the_runs(study, written):
     assert "Computation times" in text and "| order 3 |" in text and "| MC 2e3 |" in text
 
 
+@pytest.mark.slow  # in CI's `pytest -m slow` run; seconds each
 def test_every_figure_is_written(written, study):
     names = {Path(p).name for p in written["figures"]}
     for level in study.levels:
@@ -191,6 +193,7 @@ def test_motion_study_drops_deterministic_quantities_and_plots_over_time(tmp_pat
     assert "max over time" in doc["relative_error"]
 
 
+@pytest.mark.slow  # in CI's `pytest -m slow` run; seconds each
 def test_control_study_drops_round_off_levels_and_checks_only_studied_quantities():
     # Every level studied (no `levels=`): the joint motion is deterministic in the plant
     # setting, and theta4 starts on its trajectory, so its tracking error is solver

@@ -34,6 +34,7 @@ def assert_close(a, b, rtol):
             np.testing.assert_allclose(a[level, name].std, b[level, name].std, rtol=100 * rtol)
 
 
+@pytest.mark.slow  # in CI's `pytest -m slow` run; seconds each
 def test_smolyak_fallback_matches_tensor_grid(chain6, monkeypatch):
     tensor = propagate(chain6, "galerkin", order=2)
     assert tensor.extra["quadrature"] == "tensor" and tensor.nodes == 5**6

@@ -73,6 +73,7 @@ def test_closed_form_picks_the_files_branch(snapshot):
     assert theta3(np.pi / 3, 2.0) == pytest.approx(q[2], abs=1e-10)
 
 
+@pytest.mark.slow  # in CI's `pytest -m slow` run; seconds each
 def test_ratio_over_a_motion_against_closed_form_and_finite_differences(moving):
     result = solve(moving)
     assert result.all_ok
