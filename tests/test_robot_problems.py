@@ -429,3 +429,52 @@ def test_the_numba_backend_is_an_invalid_option_for_robots():
     problem = mbuq.load(EXAMPLES / "ur5_tolerances.toml")
     with pytest.raises(mbuq.errors.OptionError, match="has no compiled kernel"):
         mbuq.propagate(problem, "monte-carlo", samples=10, seed=1, backend="numba")
+
+
+def _reversed_coordinates(text: str) -> str:
+    """The file with its [coordinates] entries listed in the reverse order."""
+    lines = text.split("\n")
+    start = next(i for i, line in enumerate(lines) if line.startswith("[coordinates]")) + 1
+    end = next(i for i in range(start, len(lines))
+               if not lines[i].strip() or lines[i].startswith("["))
+    return "\n".join(lines[:start] + lines[start:end][::-1] + lines[end:])
+
+
+def test_coordinates_in_any_order_give_the_same_robot():
+    # Kinematics: the same frames whatever order [coordinates] lists the joints in.
+    path = EXAMPLES / "ur5_tolerances.toml"
+    text = path.read_text()
+    upside = mbuq.loads(_reversed_coordinates(text), source=str(path))
+    assert upside.coordinate_names[0] == "wrist_3_joint"
+    straight = mbuq.load(path)
+    x = straight.nominal_random[:, None]
+    a = mbuq.engine.model_for(straight).solve(x).values
+    b = mbuq.engine.model_for(upside).solve(x).values
+    names_a = mbuq.engine.model_for(straight).quantities
+    names_b = mbuq.engine.model_for(upside).quantities
+    for level in a:
+        for name in ("tool0_x", "tool0_y", "tool0_z"):
+            np.testing.assert_array_equal(a[level][names_a.index(name)],
+                                          b[level][names_b.index(name)])
+    # Dynamics: M and N permuted with the coordinates, against Pinocchio's order.
+    path = EXAMPLES / "ur5_nominal_ctc.toml"
+    control = mbuq.loads(_reversed_coordinates(path.read_text()), source=str(path))
+    model = pinocchio.buildModelFromUrdf(str(UR5))
+    data = model.createData()
+    rng = np.random.default_rng(2)
+    q, v = rng.uniform(-1, 1, 6), rng.uniform(-1, 1, 6)
+    order = [model.getJointId(name) - 1 for name in control.coordinate_names]
+    dynamics = control.dynamics_model
+    s = control.nominal_parameters
+    mass = pinocchio.crba(model, data, q)
+    mass = np.triu(mass) + np.triu(mass, 1).T
+    payload = pinocchio.buildModelFromXML(modified_urdf(UR5, {}, payload=(
+        "tool0", s[control.parameter_names.index("payload.mass")], (0.0, 0.0, 0.05))))
+    payload_data = payload.createData()
+    mass = pinocchio.crba(payload, payload_data, q)
+    mass = np.triu(mass) + np.triu(mass, 1).T
+    bias = pinocchio.nonLinearEffects(payload, payload_data, q, v)
+    np.testing.assert_allclose(dynamics.mass.numpy(q[order], s), mass[np.ix_(order, order)],
+                               rtol=0, atol=1e-10 * np.abs(mass).max())
+    np.testing.assert_allclose(dynamics.bias.numpy(q[order], v[order], s), bias[order],
+                               rtol=0, atol=1e-10 * np.abs(bias).max())

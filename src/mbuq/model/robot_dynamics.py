@@ -61,9 +61,9 @@ class RobotDynamicsModel(DynamicsModel):
     @cached_property
     def bias(self) -> Kernel:
         """N(q, q̇; s) = N_URDF - Q, kernel groups ``(q, qd, s)``, shape ``(n,)``."""
-        program = self.problem.robot_kernels.equations.bias()
         if all(f == 0 for f in self.forces):
             return self.problem.robot_kernels.bias
+        program = self.problem.robot_kernels.bias_program()
         return Kernel("bias", program.result - self.forces,
                       [("q", self.q), ("qd", self.qd), ("s", self.s)], vector=True,
                       assignments=program.assignments)

@@ -34,7 +34,7 @@ import numpy as np
 import sympy
 
 from .kernels import Kernel
-from .robot_equations import ChainEquations
+from .robot_equations import ChainEquations, Program
 
 __all__ = ["RobotSpec", "RobotKernels", "FRAME_AXES", "ORIENTATION_AXES", "STANDARD_GRAVITY",
            "TRIANGLE_TOLERANCE"]
@@ -109,7 +109,8 @@ class RobotKernels:
     Attributes
     ----------
     q, qd, qdd : list of sympy.Symbol
-        Joint coordinates and their first and second time derivatives.
+        Joint coordinates and their first and second time derivatives, in the order of
+        the problem's ``[coordinates]`` (any order of the URDF's movable joints).
     s : list of sympy.Symbol
         Parameters, ``problem.parameter_names`` order.
     """
@@ -127,10 +128,31 @@ class RobotKernels:
         self.s = [problem.symbols[p.name] for p in problem.parameters]
 
     @cached_property
+    def order(self) -> list:
+        """For each coordinate of the problem (file order), its index among the URDF's
+        movable joints: the equations are built in the URDF's order, the kernels take
+        and return the file's."""
+        joints = list(self.spec.description.coordinate_names)
+        return [joints.index(symbol.name) for symbol in self.q]
+
+    @cached_property
     def equations(self) -> ChainEquations:
         spec = self.spec
-        return ChainEquations(spec.description, dict(spec.quantities), self.q, self.qd,
-                              self.qdd, payloads=spec.payloads, gravity=spec.gravity)
+        urdf = [self.order.index(k) for k in range(len(self.q))]  # URDF joint k in file
+        return ChainEquations(spec.description, dict(spec.quantities),
+                              [self.q[i] for i in urdf], [self.qd[i] for i in urdf],
+                              [self.qdd[i] for i in urdf], payloads=spec.payloads,
+                              gravity=spec.gravity)
+
+    def mass_program(self) -> Program:
+        """M(q; s) in the file's coordinate order."""
+        program = self.equations.mass_matrix()
+        return Program(program.assignments, program.result.extract(self.order, self.order))
+
+    def bias_program(self) -> Program:
+        """N(q, q̇; s) (URDF only: no friction) in the file's coordinate order."""
+        program = self.equations.bias()
+        return Program(program.assignments, program.result.extract(self.order, [0]))
 
     @cached_property
     def frames(self) -> Kernel:
@@ -279,13 +301,13 @@ class RobotKernels:
 
     @cached_property
     def mass(self) -> Kernel:
-        program = self.equations.mass_matrix()
+        program = self.mass_program()
         return Kernel("mass", program.result, [("q", self.q), ("s", self.s)], vector=False,
                       assignments=program.assignments)
 
     @cached_property
     def bias(self) -> Kernel:
-        program = self.equations.bias()
+        program = self.bias_program()
         return Kernel("bias", program.result, [("q", self.q), ("qd", self.qd), ("s", self.s)],
                       vector=True, assignments=program.assignments)
 
