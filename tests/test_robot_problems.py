@@ -58,7 +58,7 @@ def test_the_ur5_example_loads_as_a_robot_problem():
     ('"elbow_joint.origin.w" = 0.4', "joint 'elbow_joint' has the uncertain quantities"),
     ('"forearm_link.colour" = 1', "link 'forearm_link' has the uncertain quantities"),
     ('"elbow_joint.origin.z" = "nominal + t"', "may not depend on the time t"),
-    ('"elbow_joint.origin.z" = "nominal*q"', "q"),
+    ('"elbow_joint.origin.z" = "nominal*q"', "unknown symbol 'q'"),
     ('"forearm_link.mass" = 2.0', "belong to a robot control problem"),
 ])
 def test_unknown_uncertain_keys_are_named(tmp_path, uncertain, expected):
@@ -200,10 +200,13 @@ def test_kinematic_problems_refuse_what_acts_on_the_dynamics(tmp_path, extra):
 
 
 # -- moments against tensor quadrature over Pinocchio ------------------------------------
-pinocchio = pytest.importorskip("pinocchio")
+@pytest.fixture
+def pinocchio():
+    """Pinocchio (the test extra installs it); the tests that need it skip without."""
+    return pytest.importorskip("pinocchio")
 
 
-def pinocchio_tool_points(text: str, q: np.ndarray, frame: str) -> np.ndarray:
+def pinocchio_tool_points(pinocchio, text: str, q: np.ndarray, frame: str) -> np.ndarray:
     model = pinocchio.buildModelFromXML(text)
     data = model.createData()
     fid = model.getFrameId(frame)
@@ -214,7 +217,7 @@ def pinocchio_tool_points(text: str, q: np.ndarray, frame: str) -> np.ndarray:
     return np.array(out)
 
 
-def test_ur5_tool_point_moments_match_quadrature_over_pinocchio(tmp_path):
+def test_ur5_tool_point_moments_match_quadrature_over_pinocchio(tmp_path, pinocchio):
     uncertain = ('"elbow_joint.origin.z" = { distribution = "normal", mean = "nominal", '
                  'std = 0.001 }\n'
                  '"wrist_1_joint.origin.y" = { distribution = "uniform", low = "nominal - 0.002",'
@@ -231,7 +234,7 @@ def test_ur5_tool_point_moments_match_quadrature_over_pinocchio(tmp_path):
         q = np.hstack([0.3 * np.sin(t), -1.1 + 0.2 * t, 1.3 - 0.3 * t + x[0], -1.7 + 0.1 * t,
                        np.full_like(t, -np.pi / 2), 0.4 * t])
         text = modified_urdf(UR5, dict(zip(keys, x[1:])))
-        samples.append(pinocchio_tool_points(text, q, "tool0"))
+        samples.append(pinocchio_tool_points(pinocchio, text, q, "tool0"))
         weights.append(w)
     samples, weights = np.array(samples), np.array(weights)
     mean = np.tensordot(weights, samples, axes=1)                       # (T, 3)
@@ -247,7 +250,7 @@ def test_ur5_tool_point_moments_match_quadrature_over_pinocchio(tmp_path):
     assert np.all(np.abs(np.asarray(x.mean) - mean[:, 2]) < 5 * np.asarray(x.stderr_mean))
 
 
-def test_panda_plant_torques_match_quadrature_over_pinocchio(tmp_path):
+def test_panda_plant_torques_match_quadrature_over_pinocchio(tmp_path, pinocchio):
     shutil.copy(PANDA, tmp_path / "panda.urdf")
     text = (EXAMPLES / "panda_payload_ctc.toml").read_text().replace(
         "robots/panda.urdf", "panda.urdf")
@@ -440,7 +443,7 @@ def _reversed_coordinates(text: str) -> str:
     return "\n".join(lines[:start] + lines[start:end][::-1] + lines[end:])
 
 
-def test_coordinates_in_any_order_give_the_same_robot():
+def test_coordinates_in_any_order_give_the_same_robot(pinocchio):
     # Kinematics: the same frames whatever order [coordinates] lists the joints in.
     path = EXAMPLES / "ur5_tolerances.toml"
     text = path.read_text()
@@ -478,3 +481,17 @@ def test_coordinates_in_any_order_give_the_same_robot():
                                rtol=0, atol=1e-10 * np.abs(mass).max())
     np.testing.assert_allclose(dynamics.bias.numpy(q[order], v[order], s), bias[order],
                                rtol=0, atol=1e-10 * np.abs(bias).max())
+
+
+def test_malformed_robot_tables_are_named(tmp_path):
+    path = ur5_kinematic(tmp_path)
+    path.write_text(path.read_text().replace("[robot.uncertain]\n", "").replace(
+        'frames = ["tool0"]', 'frames = ["tool0"]\nuncertain = 5'))
+    with pytest.raises(ProblemFileError, match="robot.uncertain = 5: expected a table"):
+        mbuq.load(path)
+    text = (EXAMPLES / "ur5_nominal_ctc.toml").read_text().replace(
+        'link = "tool0"', 'link = ["tool0"]').replace("robots/ur5.urdf", "ur5.urdf")
+    path = tmp_path / "c.toml"
+    path.write_text(text)
+    with pytest.raises(ProblemFileError, match=r"robot.payload.link = \['tool0'\]: not a link"):
+        mbuq.load(path)

@@ -264,11 +264,10 @@ def _check_mass_matrix(loader, problem: Problem) -> None:
                          "the kinetic energy must be quadratic in the velocities")
     key = "dynamics.kinetic" if problem.robot is None else "robot.urdf"
     nominal = problem.nominal_parameters
+    found = model.violations(nominal[None, :])[0]
     for where, wrong in ((key, model.fixed_violations()),
-                         ("robot.uncertain", [w for w in model.violations(nominal[None, :])[0]
-                                              if not w.startswith("payload")]),
-                         ("robot.payload.mass", [w for w in model.violations(nominal[None, :])[0]
-                                                 if w.startswith("payload")])):
+                         ("robot.uncertain", [w for w in found if not w.startswith("payload")]),
+                         ("robot.payload.mass", [w for w in found if w.startswith("payload")])):
         if wrong:
             raise loader.err(where, None, f"unphysical at the nominal parameters: "
                                           f"{'; '.join(wrong)}")

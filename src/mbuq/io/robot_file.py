@@ -70,8 +70,9 @@ def robot_problem(loader, name: str, description: str) -> Problem:
                 raise loader.err(f"robot.{key}", None, f"a {key} acts on the dynamics: it "
                                  "belongs to a robot control problem ([control]); a kinematic "
                                  "problem's frames do not depend on it")
-        inertial = [k for k in raw.get("uncertain", {}) if isinstance(k, str)
-                    and k.partition(".")[2].split(".")[0] in ("mass", "com", "inertia")]
+        table = raw.get("uncertain", {})
+        inertial = [k for k in table if k.partition(".")[2].split(".")[0]
+                    in ("mass", "com", "inertia")] if isinstance(table, dict) else []
         if inertial:
             raise loader.err(f'robot.uncertain."{inertial[0]}"', None, "masses, centres of "
                              "mass and inertias act on the dynamics: they belong to a robot "
@@ -274,7 +275,7 @@ def _payload(loader, raw: dict, robot, parameters: list) -> tuple:
         if key not in table:
             raise loader.err("robot.payload", table, f"the payload's {key!r} is required")
     link = table["link"]
-    if link not in robot.links:
+    if not isinstance(link, str) or link not in robot.links:
         raise loader.err("robot.payload.link", link, f"not a link of {robot.source}; links: "
                                                      f"{list(robot.links)}")
     com = table.get("com", [0.0, 0.0, 0.0])

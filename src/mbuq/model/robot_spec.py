@@ -45,8 +45,9 @@ FRAME_AXES = ("x", "y", "z")
 ORIENTATION_AXES = ("roll", "pitch", "yaw")
 #: The default gravity, along the root link's -z (m/s²).
 STANDARD_GRAVITY = (0.0, 0.0, -9.81)
-#: Relative slack of the triangle inequalities of principal moments: a thin rod
-#: (I1 = I2, I3 = 0) lies on their boundary, and rounding must not make it unphysical.
+#: Relative slack of the triangle inequalities of principal moments: a thin plate
+#: (I3 = I1 + I2) lies on their boundary, and rounding must not make it unphysical. (A
+#: thin rod, with a zero moment, is not positive definite: refused when uncertain.)
 TRIANGLE_TOLERANCE = 1e-9
 
 
@@ -88,7 +89,8 @@ class RobotSpec:
 
     @property
     def inertial_links(self) -> tuple:
-        """Links whose mass, centre of mass or inertia the file makes uncertain."""
+        """Links whose mass or inertia the file makes uncertain (a centre of mass does not
+        change the inertia about it)."""
         links = []
         for key in self.quantities:
             owner, _, attribute = key.partition(".")

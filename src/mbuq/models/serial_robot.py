@@ -33,6 +33,7 @@ from functools import cached_property
 import numpy as np
 
 from ..engine.model import Model, Solution, register_model
+from ..errors import AssemblyError
 from ..model.quantities import QuantitySet
 from ..pce import PolynomialChaos
 from ..status import Status
@@ -184,18 +185,22 @@ class SerialRobot(Model):
         random = PolynomialChaos.inputs(basis)
         times = np.zeros(1) if self.times is None else self.times
         with np.errstate(all="ignore"):
-            parameters = problem.kernels.parameters(random)
-            drive = problem.kernels.drive(parameters, times)                 # (3, n) nested
-            frames = problem.robot_kernels.frames(*drive, parameters)         # (3, n_out)
+            try:
+                parameters = problem.kernels.parameters(random)
+                drive = problem.kernels.drive(parameters, times)             # (3, n) nested
+                frames = problem.robot_kernels.frames(*drive, parameters)     # (3, n_out)
+            except FloatingPointError as exc:  # a pseudo-spectral step met a non-finite value
+                raise AssemblyError(f"problem {problem.name!r}: {exc}") from None
         index = self.quantity_set.coordinate_index
         shape = (basis.n_terms, times.size)
         coefficients = {}
         for row, level in enumerate(self.levels):
             entries = [drive[row][i] for i in index] + list(frames[row])
             coefficients[level] = np.stack([_coefficients(e, shape) for e in entries], axis=-1)
-        if not np.all(np.isfinite(coefficients["position"])):
-            raise FloatingPointError(f"problem {problem.name!r}: the Galerkin expansion of the "
-                                     "frames is not finite (an orientation at pitch = ±90°?)")
+        if not all(np.all(np.isfinite(c)) for c in coefficients.values()):
+            raise AssemblyError(f"problem {problem.name!r}: the Galerkin expansion of the "
+                                "joint motions or frames is not finite; the drive's "
+                                "expressions are not finite somewhere in the support")
         return coefficients, {"scheme": "polynomial-chaos arithmetic"}
 
 
