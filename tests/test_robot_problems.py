@@ -495,3 +495,23 @@ def test_malformed_robot_tables_are_named(tmp_path):
     path.write_text(text)
     with pytest.raises(ProblemFileError, match=r"robot.payload.link = \['tool0'\]: not a link"):
         mbuq.load(path)
+
+
+def test_urdf_names_with_dots_are_reachable(tmp_path):
+    body = ('[parameters]\nm = { distribution = "uniform", low = 0.9, high = 1.1 }\n'
+            '[robot.uncertain]\n"arm.l1.mass" = "m"\n"arm.j1.origin.z" = 0.2\n'
+            '[coordinates]\nj1 = {}\n[trajectory]\nj1 = "sin(t)"\n[control]\n'
+            'law = "computed-torque"\nkp = 100.0\nkd = 20.0\n[time]\nstart = 0.0\n'
+            'stop = 1.0\nsteps = 11\n')
+    path = one_joint(tmp_path, body, link="arm.l1")
+    text = (tmp_path / "r.urdf").read_text().replace("name='j1'", "name='arm.j1'")
+    (tmp_path / "r.urdf").write_text(text)
+    path.write_text(path.read_text().replace("j1 = {}", "").replace('j1 = "sin(t)"', ""))
+    with pytest.raises(ProblemFileError, match="not valid coordinate names"):
+        mbuq.load(path)  # a movable joint needs an identifier for its name
+    (tmp_path / "r.urdf").write_text(text.replace("name='arm.j1'", "name='j1'"))
+    path.write_text(one_joint(tmp_path, body.replace('"arm.j1.origin.z"', '"j1.origin.z"'),
+                              link="arm.l1").read_text())
+    problem = mbuq.load(path)
+    assert problem.parameter_names == ("m", "arm.l1.mass", "j1.origin.z")
+    assert problem.robot.inertial_links == ("arm.l1",)

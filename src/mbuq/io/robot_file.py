@@ -71,7 +71,7 @@ def robot_problem(loader, name: str, description: str) -> Problem:
                                  "belongs to a robot control problem ([control]); a kinematic "
                                  "problem's frames do not depend on it")
         table = raw.get("uncertain", {})
-        inertial = [k for k in table if k.partition(".")[2].split(".")[0]
+        inertial = [k for k in table if robot.split_key(k)[1]
                     in ("mass", "com", "inertia")] if isinstance(table, dict) else []
         if inertial:
             raise loader.err(f'robot.uncertain."{inertial[0]}"', None, "masses, centres of "
@@ -245,9 +245,9 @@ def _uncertain(loader, raw: dict, robot, parameters: list) -> tuple:
             raise loader.err(where, value, "a URDF quantity cannot be used in an expression; "
                              "to tie two quantities together, define a parameter in "
                              "[parameters] and use it in both")
-        owner, _, attribute = key.partition(".")
-        if attribute == "mass" and robot.nominal(key) == 0.0 and not any(
-                k.startswith(f"{owner}.inertia.") for k in table):
+        owner, group, _ = robot.split_key(key)
+        if group == "mass" and robot.nominal(key) == 0.0 and not any(
+                robot.split_key(k)[:2] == (owner, "inertia") for k in table):
             raise loader.err(where, None, f"link {owner!r} has no mass in the URDF, so its "
                              "inertia cannot be scaled with the mass; give its "
                              f"'{owner}.inertia.*' entries too")

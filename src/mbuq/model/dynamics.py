@@ -47,6 +47,7 @@ __all__ = [
     "ControlSpec",
     "DynamicsModel",
     "lagrange_equations",
+    "trajectory_matrix",
     "LAWS",
     "CONTROLLER_MODELS",
 ]
@@ -160,6 +161,12 @@ def _expand(expr):
     return sympy.expand(expr, multinomial=False)
 
 
+def trajectory_matrix(trajectory, t) -> sympy.Matrix:
+    """Rows q_d(t), q̇_d(t), q̈_d(t) of desired motions given as expressions of ``t``."""
+    velocity = [differentiate(e, t) for e in trajectory]
+    return sympy.Matrix([list(trajectory), velocity, [differentiate(e, t) for e in velocity]])
+
+
 class DynamicsModel:
     """Symbolic M, N of a control problem and their kernels, generated on first use.
 
@@ -189,9 +196,7 @@ class DynamicsModel:
         self.t = sym["t"]
         self.mass_matrix, self.bias_vector = lagrange_equations(
             dyn.kinetic, dyn.potential, dyn.forces, self.q, self.qd)
-        qd_t = [differentiate(e, self.t) for e in dyn.trajectory]
-        qdd_t = [differentiate(e, self.t) for e in qd_t]
-        self.trajectory_matrix = sympy.Matrix([list(dyn.trajectory), qd_t, qdd_t])
+        self.trajectory_matrix = trajectory_matrix(dyn.trajectory, self.t)
 
     @property
     def velocity_dependent_mass(self) -> list:

@@ -185,12 +185,22 @@ class RobotDescription:
             keys += [f"{link.name}.inertia.{a}" for a in INERTIA_ATTRIBUTES]
         return tuple(keys)
 
+    def split_key(self, key: str) -> tuple:
+        """``(owner, group, part)`` of a key: ``("elbow_joint", "origin", "z")``,
+        ``("forearm_link", "mass", "")``. The owner is the longest link or joint name the
+        key starts with followed by a dot (URDF names may hold dots themselves); without
+        one, the text before the first dot."""
+        names = [n for n in (*self.links, *self.joint_names) if key.startswith(f"{n}.")]
+        owner = max(names, key=len) if names else key.partition(".")[0]
+        group, _, part = key[len(owner) + 1:].partition(".")
+        return owner, group, part
+
     def check_key(self, key: str) -> str | None:
         """None if ``key`` names a quantity of this robot, else why not (with the valid
         names). ``origin`` keys name joints, the others links (a link and a joint may
         share a name in a URDF)."""
-        owner, _, attribute = key.partition(".")
-        group, _, part = attribute.partition(".")
+        owner, group, part = self.split_key(key)
+        attribute = f"{group}.{part}" if part else group
         joints = set(self.joint_names)
         valid = {"com": COM_ATTRIBUTES, "inertia": INERTIA_ATTRIBUTES}
         if group == "origin" and owner in joints:
@@ -215,8 +225,8 @@ class RobotDescription:
 
     def nominal(self, key: str) -> float:
         """The URDF's value of ``key`` (0 for the inertial quantities of a massless link)."""
-        owner, _, attribute = key.partition(".")
-        group, _, part = attribute.partition(".")
+        owner, group, part = self.split_key(key)
+        attribute = f"{group}.{part}" if part else group
         if group == "origin":
             joint = next(j for j in self.joints if j.name == owner)
             return float((joint.xyz + joint.rpy)[ORIGIN_ATTRIBUTES.index(part)])

@@ -19,8 +19,7 @@ from functools import cached_property
 import numpy as np
 import sympy
 
-from .dynamics import DynamicsModel
-from .expressions import differentiate
+from .dynamics import DynamicsModel, trajectory_matrix
 from .kernels import Kernel
 
 __all__ = ["RobotDynamicsModel"]
@@ -43,9 +42,7 @@ class RobotDynamicsModel(DynamicsModel):
         self.qd = list(dyn.velocities)
         self.s = [sym[p.name] for p in problem.parameters]
         self.t = sym["t"]
-        qd_t = [differentiate(e, self.t) for e in dyn.trajectory]
-        qdd_t = [differentiate(e, self.t) for e in qd_t]
-        self.trajectory_matrix = sympy.Matrix([list(dyn.trajectory), qd_t, qdd_t])
+        self.trajectory_matrix = trajectory_matrix(dyn.trajectory, self.t)
         self.forces = sympy.Matrix(list(dyn.forces))
 
     @property

@@ -406,8 +406,9 @@ class ChainEquations:
         """
         out = {}
         for name, link in self.description.links.items():
-            given = [k for k in self.quantities if k.partition(".")[0] == name
-                     and k.partition(".")[2].split(".")[0] in ("mass", "com", "inertia")]
+            given = [k for k in self.quantities
+                     if self.description.split_key(k)[0] == name
+                     and self.description.split_key(k)[1] in ("mass", "com", "inertia")]
             if link.inertial is None and not given:
                 continue
             mass = self._value(f"{name}.mass")

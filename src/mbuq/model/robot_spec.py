@@ -93,8 +93,8 @@ class RobotSpec:
         change the inertia about it)."""
         links = []
         for key in self.quantities:
-            owner, _, attribute = key.partition(".")
-            if attribute.split(".")[0] in ("mass", "inertia") and owner not in links:
+            owner, group, _ = self.description.split_key(key)
+            if group in ("mass", "inertia") and owner not in links:
                 links.append(owner)
         return tuple(links)
 
