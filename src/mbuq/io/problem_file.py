@@ -12,8 +12,6 @@ from __future__ import annotations
 
 import keyword
 import math
-import os
-import stat
 import tomllib
 from pathlib import Path
 
@@ -41,6 +39,7 @@ from ..model.problem import (
 from ..pce.distributions import Normal, Uniform, distribution_from_dict
 from .control_file import control_problem, refuse_control_sections
 from .robot_file import robot_problem
+from .text_file import read_text
 
 __all__ = ["load", "loads", "SECTIONS"]
 
@@ -109,20 +108,7 @@ def load(path) -> Problem:
     mbuq.errors.ProblemFileError: missing.toml: cannot read the problem file (No such file ...)
     """
     source = str(path)
-    try:
-        info = os.stat(path)
-        if not stat.S_ISREG(info.st_mode):
-            raise ProblemFileError(f"{source}: not a regular file (a directory, FIFO or "
-                                   "device); expected a TOML problem file")
-        if info.st_size > MAX_FILE_BYTES:
-            raise ProblemFileError(f"{source}: {info.st_size} bytes; a problem file is at "
-                                   f"most {MAX_FILE_BYTES} bytes")
-        text = Path(path).read_text(encoding="utf-8")
-    except OSError as exc:
-        raise ProblemFileError(f"{source}: cannot read the problem file ({exc.strerror})") from None
-    except UnicodeDecodeError as exc:
-        raise ProblemFileError(f"{source}: not UTF-8 text ({exc.reason})") from None
-    return loads(text, source=source)
+    return loads(read_text(path, source, "problem file", MAX_FILE_BYTES), source=source)
 
 
 def loads(text: str, source: str = "<string>") -> Problem:

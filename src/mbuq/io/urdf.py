@@ -15,13 +15,12 @@ document type declaration (entities are never expanded: a URDF needs none).
 from __future__ import annotations
 
 import math
-import os
-import stat
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
 from ..errors import ProblemFileError
 from ..model.robot import MAX_MAGNITUDE, MOVABLE, Inertial, Joint, Link, RobotDescription
+from .text_file import read_text
 
 __all__ = ["read_urdf", "parse_urdf", "MAX_URDF_BYTES"]
 
@@ -33,18 +32,7 @@ MAX_URDF_BYTES = 20 * 2**20
 def read_urdf(path, shown: str | None = None) -> RobotDescription:
     """Read the URDF file ``path``; messages name it as ``shown`` (default: ``path``)."""
     shown = str(path) if shown is None else shown
-    try:
-        info = os.stat(path)
-        if not stat.S_ISREG(info.st_mode):
-            raise ProblemFileError(f"{shown}: not a regular file; expected a URDF file")
-        if info.st_size > MAX_URDF_BYTES:
-            raise ProblemFileError(f"{shown}: {info.st_size} bytes; a URDF file is at most "
-                                   f"{MAX_URDF_BYTES} bytes")
-        text = Path(path).read_text(encoding="utf-8")
-    except OSError as exc:
-        raise ProblemFileError(f"{shown}: cannot read the URDF file ({exc.strerror})") from None
-    except UnicodeDecodeError as exc:
-        raise ProblemFileError(f"{shown}: not UTF-8 text ({exc.reason})") from None
+    text = read_text(path, shown, "URDF file", MAX_URDF_BYTES)
     return parse_urdf(text, shown)
 
 
