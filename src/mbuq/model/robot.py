@@ -149,10 +149,6 @@ class RobotDescription:
     def joint_names(self) -> tuple:
         return tuple(j.name for j in self.joints)
 
-    @property
-    def link_names(self) -> tuple:
-        return tuple(self.links)
-
     def parent_joint(self, link: str):
         """The joint whose child is ``link`` (None for the root)."""
         for joint in self.joints:
