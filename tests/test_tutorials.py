@@ -34,7 +34,8 @@ NEEDS = {
 
 
 def test_the_tutorials_are_there():
-    assert [p.name for p in SCRIPTS] == ["01_fourbar.py", "03_your_own_mechanism.py",
+    assert [p.name for p in SCRIPTS] == ["01_fourbar.py", "02_robot_tolerances.py",
+                                         "03_your_own_mechanism.py",
                                          "04_monte_carlo_on_dask.py"]
 
 
