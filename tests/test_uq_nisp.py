@@ -12,6 +12,7 @@ from scipy import integrate, stats
 
 from conftest import EXAMPLES
 from mbuq import propagate
+from mbuq.errors import OptionError
 from mbuq.io import loads
 from reference import fourbar
 from test_uq_galerkin import relative_errors
@@ -106,3 +107,16 @@ def test_regression_checks_assembly_in_the_tails_of_a_normal_parameter():
         "L2 = 6.0", 'L2 = { distribution = "normal", mean = 6.0, std = 0.9 }')
     with pytest.raises(AssemblyError, match="L2="):
         propagate(loads(text), "regression", order=3, seed=1)
+
+
+@pytest.mark.parametrize("options, expected", [
+    ({"nodes": 1}, "nodes=1 is too few for order 2"),
+    ({"nodes": 2}, "nodes=2 is too few for order 2"),
+    ({"quadrature": "smolyak", "level": 1}, "level=1 is too low for order 2"),
+])
+def test_a_grid_too_coarse_for_the_order_is_refused(fourbar_1d, options, expected):
+    # n Gauss nodes integrate f Λ_i exactly to degree 2n - 1: with n < p + 1 the top
+    # coefficients alias (the UR5's joint std came out 1.99 rad instead of 5.2e-4).
+    with pytest.raises(OptionError, match=expected):
+        propagate(fourbar_1d, "nisp", order=2, **options)
+    propagate(fourbar_1d, "nisp", order=2, nodes=3)  # the classical minimum runs

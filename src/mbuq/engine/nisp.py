@@ -42,6 +42,21 @@ from .spectral import SpectralSetup, basis_of, quadrature_grid
 __all__ = ["nisp", "regression", "nisp_estimate", "regression_estimate", "resolves"]
 
 
+def _check_resolution(basis, quadrature: str, nodes, level) -> None:
+    """Refuse a grid too coarse for the basis: ``n`` Gauss nodes integrate ``f Λ_i`` exactly
+    only up to degree ``2n - 1``, so with fewer than ``p + 1`` nodes (a Smolyak level below
+    ``p``) the coefficients of degree ``p`` alias and a std can be wrong by orders of
+    magnitude, with nothing else to show it."""
+    top = int(basis.max_degrees.max(initial=0))
+    if quadrature == "tensor" and nodes is not None and int(nodes) < top + 1:
+        raise OptionError(f"nodes={nodes} is too few for order {top}: a tensor grid needs at "
+                          f"least order + 1 = {top + 1} nodes per variable (its Gauss rules "
+                          "are exact to degree 2 nodes - 1; fewer alias the highest terms)")
+    if quadrature == "smolyak" and level is not None and int(level) < top:
+        raise OptionError(f"level={level} is too low for order {top}: a Smolyak grid needs a "
+                          f"level of at least the order ({top}) to resolve the expansion")
+
+
 def nisp(model, *, order, truncation, q, quadrature, nodes, level):
     """Non-intrusive spectral projection; see the module docstring.
 
@@ -64,6 +79,7 @@ def nisp(model, *, order, truncation, q, quadrature, nodes, level):
     """
     start = time.perf_counter()
     basis = basis_of(model, order, truncation, q)
+    _check_resolution(basis, quadrature, nodes, level)
     setup = SpectralSetup.build(model, basis, quadrature_grid(basis, quadrature, nodes, level))
     solution = setup.solve_nodes()
     coefficients = setup.project_solution(solution)
