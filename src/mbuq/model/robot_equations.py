@@ -95,14 +95,14 @@ numpy arrays and on polynomial chaos numbers alike.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import sympy
 
+from .programs import Program, Recorder, as_number, cross, dot
 from .robot import INERTIA_ATTRIBUTES, RobotDescription
 
-__all__ = ["Payload", "Program", "ChainEquations"]
+__all__ = ["Payload", "ChainEquations"]
 
 #: Rotation entries this close to 0, 1 or -1 are taken as exactly that (see the module
 #: docstring): below the rounding error of unit vectors' components.
@@ -128,36 +128,10 @@ class Payload:
     com: tuple
 
 
-@dataclass(frozen=True)
-class Program:
-    """A straight-line program: ``assignments`` in evaluation order, then ``result``.
-
-    Attributes
-    ----------
-    assignments : tuple of (sympy.Symbol, sympy.Expr)
-        Each symbol (a :class:`sympy.Dummy`) is defined from the arguments and the
-        symbols before it; only those the result needs are kept.
-    result : sympy.Matrix
-        The program's value, in the arguments and the assigned symbols.
-    """
-
-    assignments: tuple
-    result: sympy.Matrix
-
-
-def _number(value) -> sympy.Expr:
-    """A float as a sympy number: integral values as Integers (so that they fold), others
-    as 17-digit Floats (which print back to the same double)."""
-    v = float(value)
-    if math.isfinite(v) and v.is_integer() and abs(v) < 2.0**53:
-        return sympy.Integer(int(v))
-    return sympy.Float(v, 17)
-
-
 def _expr(value) -> sympy.Expr:
-    """A user's value as a sympy expression, numbers normalised as :func:`_number`."""
+    """A user's value as a sympy expression, numbers as :func:`~mbuq.model.programs.as_number`."""
     e = sympy.sympify(value)
-    return _number(e) if e.is_number else e
+    return as_number(e) if e.is_number else e
 
 
 def _snap(e) -> sympy.Expr:
@@ -168,144 +142,11 @@ def _snap(e) -> sympy.Expr:
     for target in (0, 1, -1):
         if abs(v - target) <= _SNAP:
             return sympy.Integer(target)
-    return _number(v)
-
-
-def _cross(a, b) -> list:
-    return [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
-
-
-def _dot(a, b) -> sympy.Expr:
-    return sympy.Add(*[x * y for x, y in zip(a, b)])
+    return as_number(v)
 
 
 _ZERO3 = (sympy.Integer(0),) * 3
 _IDENTITY = tuple(tuple(sympy.Integer(int(i == j)) for j in range(3)) for i in range(3))
-
-
-class _Recorder:
-    """The assignments of one :class:`ChainEquations`, shared by all its programs.
-
-    :meth:`let` names an expression; an expression met again gets the same name
-    (value numbering), so that programs built from the same pieces share them.
-    """
-
-    def __init__(self):
-        self.assignments: list = []
-        self._name_of: dict = {}
-
-    def let(self, expr, name: str = "t") -> sympy.Expr:
-        """``expr`` itself if it is a number or a symbol, else the symbol assigned to it."""
-        expr = sympy.sympify(expr)
-        if expr.is_number:
-            # Constants such as cos(1) or atan2(-1, 0) = -pi/2 stay unevaluated in sympy.
-            return _number(expr)
-        if expr.is_Atom:
-            return expr
-        symbol = self._name_of.get(expr)
-        if symbol is None:
-            symbol = sympy.Dummy(name)
-            self._name_of[expr] = symbol
-            self.assignments.append((symbol, expr))
-        return symbol
-
-    def vector(self, exprs, name: str = "t") -> list:
-        return [self.let(e, name) for e in exprs]
-
-    def add(self, *vectors, name: str = "t") -> list:
-        return [self.let(sympy.Add(*parts), name) for parts in zip(*vectors)]
-
-    def cross(self, a, b, name: str = "t") -> list:
-        return self.vector(_cross(a, b), name)
-
-    def matvec(self, R, v, name: str = "t") -> list:
-        return [self.let(_dot(row, v), name) for row in R]
-
-    def matTvec(self, R, v, name: str = "t") -> list:
-        return [self.let(_dot([R[k][i] for k in range(3)], v), name) for i in range(3)]
-
-    def matmul(self, A, B, name: str = "R") -> tuple:
-        return tuple(tuple(self.let(_dot(A[i], [B[k][j] for k in range(3)]), name)
-                           for j in range(3)) for i in range(3))
-
-    def congruence(self, R, S, name: str = "I") -> tuple:
-        """``R S R^T`` of a symmetric ``S`` (its upper triangle computed once)."""
-        A = self.matmul(R, S, name)
-        out = [[None] * 3 for _ in range(3)]
-        for i in range(3):
-            for j in range(i, 3):
-                out[i][j] = out[j][i] = self.let(_dot(A[i], R[j]), name)
-        return tuple(tuple(row) for row in out)
-
-    def program(self, result: sympy.Matrix) -> Program:
-        """The assignments ``result`` needs (in order) and ``result``, with every
-        subexpression used more than once made an assignment (:func:`_share`)."""
-        needed = set(result.free_symbols)
-        kept = []
-        for symbol, e in reversed(self.assignments):
-            if symbol in needed:
-                kept.append((symbol, e))
-                needed |= e.free_symbols
-        assignments, result = _share(tuple(reversed(kept)), result)
-        return Program(assignments, result)
-
-
-def _share(assignments, result) -> tuple:
-    """Name every subexpression that a program uses more than once.
-
-    The recursions name each value they form, but a product such as ``cos(q) h_x`` may
-    still be formed inline in two sums (a rotation applied to two vectors that share an
-    entry). Uses are counted on the expression DAG (a repeated node's arguments count
-    once), so this is linear in the program's size. The new assignment comes just
-    before its first use; an assignment whose expression was met before, inside
-    another, becomes an alias of that name.
-    """
-    uses: dict = {}
-
-    def count(e):
-        if e.is_Atom:
-            return
-        if e in uses:
-            uses[e] += 1
-            return
-        uses[e] = 1
-        for arg in e.args:
-            count(arg)
-
-    for _, e in assignments:
-        count(e)
-    for e in result:
-        count(e)
-    out: list = []
-    name: dict = {}   # repeated expression -> its symbol
-    alias: dict = {}  # dropped assignment's symbol -> the symbol of the same value
-
-    def rewrite(e, top: bool = False):
-        if e.is_Atom:
-            return alias.get(e, e)
-        if e in name:
-            return name[e]
-        args = [rewrite(arg) for arg in e.args]
-        new = e.func(*args) if any(a is not b for a, b in zip(args, e.args)) else e
-        if uses[e] > 1 and not top and not (new.is_Atom or new.is_number):
-            symbol = sympy.Dummy("t")
-            out.append((symbol, new))
-            name[e] = symbol
-            return symbol
-        return new
-
-    for symbol, e in assignments:
-        if e in name:
-            alias[symbol] = name[e]
-            continue
-        new = rewrite(e, top=True)
-        if new.is_Atom or new.is_number:
-            alias[symbol] = _number(new) if new.is_number else new
-            continue
-        if uses[e] > 1:
-            name[e] = symbol
-        out.append((symbol, new))
-    return tuple(out), result.applyfunc(rewrite)
 
 
 @dataclass(frozen=True)
@@ -376,8 +217,8 @@ class ChainEquations:
                 raise ValueError(f"payload on {payload.link!r}: com needs 3 components")
         if len(gravity) != 3:
             raise ValueError(f"gravity needs 3 components, got {len(gravity)}")
-        self.gravity = [_number(g) for g in gravity]
-        self._rec = _Recorder()
+        self.gravity = [as_number(g) for g in gravity]
+        self._rec = Recorder()
         self._parent_joint = {j.child: j for j in description.joints}
         self._body = {name: description.body_of(name) for name in description.links}
         self._placements: dict = {}
@@ -389,7 +230,7 @@ class ChainEquations:
     def _value(self, key: str) -> sympy.Expr:
         if key in self.quantities:
             return self.quantities[key]
-        return _number(self.description.nominal(key))
+        return as_number(self.description.nominal(key))
 
     def link_inertials(self) -> dict:
         """The inertial quantities of every link that has them, after the mass-scaling rule.
@@ -419,7 +260,7 @@ class ChainEquations:
                       and not any(k in self.quantities for k in keys))
             if scaled:
                 # Same shape, new density: each entry times mass / nominal mass (a number).
-                inertia = [mass * _number(self.description.nominal(k) / nominal_mass)
+                inertia = [mass * as_number(self.description.nominal(k) / nominal_mass)
                            for k in keys]
             out[name] = (mass, tuple(inertia))
         return out
@@ -465,7 +306,7 @@ class ChainEquations:
             joint = self.description.movable_joints[i]
             R_tree, p_tree = self._compose(self._placement(joint.parent), self._origin(joint))
             a = tuple(float(c) for c in joint.axis)
-            axis = tuple(_number(c) for c in a)
+            axis = tuple(as_number(c) for c in a)
             if joint.type == "prismatic":
                 R_J = _IDENTITY
                 r = rec.add(p_tree, [e * self.q[i] for e in rec.matvec(R_tree, axis)],
@@ -477,8 +318,8 @@ class ChainEquations:
                 # entries of a coordinate axis fold to 0, 1, ±c, ±s.
                 K = ((0.0, -a[2], a[1]), (a[2], 0.0, -a[0]), (-a[1], a[0], 0.0))
                 R_J = tuple(tuple(
-                    rec.let(c * _number(float(i_ == j_) - a[i_] * a[j_])
-                            + _number(a[i_] * a[j_]) + s * _number(K[i_][j_]), "R")
+                    rec.let(c * as_number(float(i_ == j_) - a[i_] * a[j_])
+                            + as_number(a[i_] * a[j_]) + s * as_number(K[i_][j_]), "R")
                     for j_ in range(3)) for i_ in range(3))
                 r = p_tree
             parent = self._body[joint.parent]
@@ -660,7 +501,7 @@ class ChainEquations:
             inertial = self.description.links[name].inertial
             com = [self._value(f"{name}.com.{a}") for a in ("x", "y", "z")]
             if inertial is not None and any(inertial.rpy):
-                I = rec.congruence(self._rotation_rpy(*(_number(v) for v in inertial.rpy)), I)
+                I = rec.congruence(self._rotation_rpy(*(as_number(v) for v in inertial.rpy)), I)
             R_l, p_l = self._placement(name)
             I = rec.congruence(R_l, I)
             x = rec.add(p_l, rec.matvec(R_l, com, "c"), name="c")
@@ -681,7 +522,7 @@ class ChainEquations:
             for mass, x, I_c in body_parts:
                 mx = rec.vector([mass * e for e in x], "h")
                 # Parallel axes without dividing by a mass: m (|x|² 1 - x x^T).
-                mxx = rec.let(mass * rec.let(_dot(x, x), "xx"), "mxx")
+                mxx = rec.let(mass * rec.let(dot(x, x), "xx"), "mxx")
                 moved.append((mx, [[I_c[i][j] + (mxx if i == j else 0) - mx[i] * x[j]
                                     for j in range(3)] for i in range(3)]))
             h = [rec.let(sympy.Add(*[mx[i] for mx, _ in moved]), "h") for i in range(3)]
@@ -715,12 +556,12 @@ class ChainEquations:
             acc_c = self._to_child(i, lin)
             if J.kind == "revolute":
                 w[i] = rec.add(w_c, [e * qd for e in a], name="w")
-                dw[i] = rec.add(dw_c, [e * qd for e in _cross(w_c, a)],
+                dw[i] = rec.add(dw_c, [e * qd for e in cross(w_c, a)],
                                 [e * qdd[i] for e in a], name="dw")
                 acc[i] = acc_c
             else:
                 w[i], dw[i] = w_c, dw_c
-                acc[i] = rec.add(acc_c, [2 * e * qd for e in _cross(w_c, a)],
+                acc[i] = rec.add(acc_c, [2 * e * qd for e in cross(w_c, a)],
                                  [e * qdd[i] for e in a], name="a")
         force = [list(_ZERO3) for _ in range(n)]
         moment = [list(_ZERO3) for _ in range(n)]
@@ -729,17 +570,17 @@ class ChainEquations:
             J = self._joint(i)
             m, h, I = inertias[i]
             wh = rec.cross(w[i], h, "f")
-            f = rec.add([m * e for e in acc[i]], _cross(dw[i], h), _cross(w[i], wh),
+            f = rec.add([m * e for e in acc[i]], cross(dw[i], h), cross(w[i], wh),
                         force[i], name="f")
             Iw = rec.matvec(I, w[i], "n")
-            nn = rec.add(rec.matvec(I, dw[i], "n"), _cross(w[i], Iw), _cross(h, acc[i]),
+            nn = rec.add(rec.matvec(I, dw[i], "n"), cross(w[i], Iw), cross(h, acc[i]),
                          moment[i], name="n")
-            tau[i] = rec.let(_dot(J.axis, nn if J.kind == "revolute" else f), "tau")
+            tau[i] = rec.let(dot(J.axis, nn if J.kind == "revolute" else f), "tau")
             if J.parent >= 0:
                 f_p = self._to_parent(i, f)
                 n_p = self._to_parent(i, nn)
                 force[J.parent] = rec.add(force[J.parent], f_p, name="f")
-                moment[J.parent] = rec.add(moment[J.parent], n_p, _cross(J.r, f_p), name="n")
+                moment[J.parent] = rec.add(moment[J.parent], n_p, cross(J.r, f_p), name="n")
         return tau
 
     def bias(self) -> Program:
@@ -787,20 +628,20 @@ class ChainEquations:
             m, h, I = composite[i]
             if J.kind == "revolute":
                 f, nn = rec.cross(J.axis, h, "f"), rec.matvec(I, J.axis, "n")
-                M[i, i] = rec.let(_dot(J.axis, nn), "M")
+                M[i, i] = rec.let(dot(J.axis, nn), "M")
             else:
                 f, nn = rec.vector([m * e for e in J.axis], "f"), rec.cross(h, J.axis, "n")
-                M[i, i] = rec.let(_dot(J.axis, f), "M")
+                M[i, i] = rec.let(dot(J.axis, f), "M")
             j = i
             while self._joint(j).parent >= 0:
                 # The same force seen from the joint below: f' = E f, n' = E n + r x f'.
                 Jj = self._joint(j)
                 f = self._to_parent(j, f)
-                nn = rec.add(self._to_parent(j, nn), _cross(Jj.r, f), name="n")
+                nn = rec.add(self._to_parent(j, nn), cross(Jj.r, f), name="n")
                 j = Jj.parent
                 Jk = self._joint(j)
                 M[i, j] = M[j, i] = rec.let(
-                    _dot(Jk.axis, nn if Jk.kind == "revolute" else f), "M")
+                    dot(Jk.axis, nn if Jk.kind == "revolute" else f), "M")
         return rec.program(M)
 
     def program(self, result) -> Program:
@@ -831,7 +672,7 @@ class ChainEquations:
         EIE = I if J.kind == "prismatic" else rec.congruence(J.R_J, I)
         EIE = rec.congruence(J.R_tree, EIE)
         # The same on the three diagonal entries: m |r|² + 2 r . E h.
-        diagonal = rec.let(m * rec.let(_dot(r, r), "rr") + 2 * _dot(r, Eh), "d")
+        diagonal = rec.let(m * rec.let(dot(r, r), "rr") + 2 * dot(r, Eh), "d")
         out = [[None] * 3 for _ in range(3)]
         for a in range(3):
             for b in range(a, 3):

@@ -34,7 +34,8 @@ import numpy as np
 import sympy
 
 from .kernels import Kernel
-from .robot_equations import ChainEquations, Program
+from .programs import Program
+from .robot_equations import ChainEquations
 
 __all__ = ["RobotSpec", "RobotKernels", "FRAME_AXES", "ORIENTATION_AXES", "STANDARD_GRAVITY",
            "TRIANGLE_TOLERANCE"]
