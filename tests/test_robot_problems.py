@@ -313,25 +313,54 @@ def test_unphysical_link_masses_stop_the_run_naming_the_link(tmp_path):
                  "--seed", "1"]) == 3
 
 
-def test_roll_near_pi_stays_on_one_branch(tmp_path):
+def ur5_example_motion(times, dq2, dq3) -> np.ndarray:
+    """The joint motion of examples/ur5_tolerances.toml, ``(len(times), 6)``."""
+    s = np.sin(np.pi * times / 2)
+    return np.stack([-0.6 + 1.2 * (1 - np.cos(np.pi * times / 2)) / 2, -1.2 + 0.3 * s + dq2,
+                     1.4 - 0.4 * s + dq3, -1.77 + 0.1 * s, np.full_like(times, -np.pi / 2),
+                     0.5 * times], axis=1)
+
+
+def pinocchio_ur5_tool(pinocchio, times, x) -> tuple:
+    """Pinocchio's tool0 position ``(T, 3)`` and roll, pitch, yaw ``(T, 3)`` for the UR5
+    example at random-variable values ``x = (dq2, dq3, elbow z, wrist_1 z)``."""
+    model = pinocchio.buildModelFromUrdf(str(UR5))
+    data = model.createData()
+    model.jointPlacements[model.getJointId("elbow_joint")].translation[2] = x[2]
+    model.jointPlacements[model.getJointId("wrist_1_joint")].translation[2] = x[3]
+    frame = model.getFrameId("tool0")
+    position, angles = [], []
+    for q in ur5_example_motion(times, x[0], x[1]):
+        pinocchio.framesForwardKinematics(model, data, q)
+        position.append(data.oMf[frame].translation.copy())
+        angles.append(pinocchio.rpy.matrixToRpy(data.oMf[frame].rotation))
+    return np.array(position), np.array(angles)
+
+
+def test_roll_near_pi_stays_on_one_branch(pinocchio):
     # The UR5 example's tool roll is 3.1408 rad: samples cross atan2's cut at ±π. Each is
-    # reported within π of the nominal roll, so the spread is the encoder offsets' (about
-    # 1e-3 rad), and the methods agree.
+    # reported within π of the nominal roll (so the spread is the encoder offsets', about
+    # 1e-3 rad): Pinocchio's angles of the same samples, unwrapped towards its nominal one.
     text = (EXAMPLES / "ur5_tolerances.toml").read_text().replace(
         'frames = ["tool0"]', 'frames = ["tool0"]\norientation = true').replace(
         "steps = 101", "steps = 5")
     problem = mbuq.loads(text, source=str(EXAMPLES / "ur5_tolerances.toml"))
+    model = mbuq.engine.model_for(problem)
+    x = np.array([d.sample(40, rng=np.random.default_rng(5)) for d in problem.distributions])
+    solved = model.solve(x).values["position"]
+    roll = solved[model.quantities.index("tool0_roll")]                       # (T, B)
+    _, nominal = pinocchio_ur5_tool(pinocchio, problem.time, problem.nominal_random)
+    for b in range(x.shape[1]):
+        angles = pinocchio_ur5_tool(pinocchio, problem.time, x[:, b])[1][:, 0]
+        unwrapped = nominal[:, 0] + np.mod(angles - nominal[:, 0] + np.pi, 2 * np.pi) - np.pi
+        np.testing.assert_allclose(roll[:, b], unwrapped, rtol=0, atol=1e-12)
+    assert np.any(np.abs(np.abs(roll) - np.pi) < 0.01) and np.ptp(roll) < 0.05
+    # Every method expands the same smooth function.
     nisp = mbuq.propagate(problem, "nisp", order=3)["position"]["tool0_roll"]
-    assert abs(nisp.mean[0] - 3.1408) < 1e-3 and np.max(nisp.std) < 1e-2
     for method, options in (("galerkin", {}), ("regression", {"seed": 1})):
         other = mbuq.propagate(problem, method, order=3, **options)["position"]["tool0_roll"]
         np.testing.assert_allclose(other.mean, nisp.mean, rtol=0, atol=1e-12)
         np.testing.assert_allclose(other.std, nisp.std, rtol=1e-8)
-    samples = mbuq.engine.model_for(problem).solve(
-        np.array([d.sample(2000, rng=np.random.default_rng(5))
-                  for d in problem.distributions]))
-    roll = samples.values["position"][problem.robot.output_names.index("tool0_roll") + 2]
-    assert np.ptp(roll) < 0.05
 
 
 # -- found by a new user's trial ----------------------------------------------------------
@@ -367,14 +396,14 @@ def test_an_output_may_not_take_a_joints_name(tmp_path):
         mbuq.load(path)
 
 
-def test_order_zero_galerkin_is_the_nominal_robot(tmp_path):
+def test_order_zero_galerkin_is_the_nominal_robot(pinocchio):
     problem = mbuq.load(EXAMPLES / "ur5_tolerances.toml")
     result = mbuq.propagate(problem, "galerkin", order=0)
-    nominal = mbuq.engine.model_for(problem).solve(problem.nominal_random[:, None])
-    index = mbuq.engine.model_for(problem).quantities.index("tool0_x")
-    np.testing.assert_allclose(result["position"]["tool0_x"].mean,
-                               nominal.values["position"][index, :, 0], rtol=1e-14)
-    assert np.all(np.asarray(result["position"]["tool0_x"].std) == 0)
+    position, _ = pinocchio_ur5_tool(pinocchio, problem.time, problem.nominal_random)
+    for k, axis in enumerate("xyz"):
+        np.testing.assert_allclose(result["position"][f"tool0_{axis}"].mean, position[:, k],
+                                   rtol=0, atol=1e-14)
+        assert np.all(np.asarray(result["position"][f"tool0_{axis}"].std) == 0)
 
 
 @pytest.mark.parametrize("uncertain, expected", [
