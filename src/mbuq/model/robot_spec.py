@@ -214,7 +214,7 @@ class RobotKernels:
             elif moment[0] < -1e-12 * size:
                 out.append(f"link {link}: inertia is not positive semidefinite in the URDF "
                            f"(principal moments {shown} kg m²)")
-            elif 2 * moment.max() > moment.sum() * (1 + TRIANGLE_TOLERANCE) + 1e-12 * size:
+            elif not _triangle(moment):
                 out.append(f"link {link}: principal moments {shown} kg m² in the URDF break "
                            "the triangle inequality I_i <= I_j + I_k")
         return out
@@ -231,9 +231,7 @@ class RobotKernels:
         links = self.spec.inertial_links
         if links:
             mass, moments, finite = _principal(self.inertials.numpy(parameters))
-            total = moments.sum(axis=-1, keepdims=True)
-            triangle = np.all(2.0 * moments <= total * (1.0 + TRIANGLE_TOLERANCE), axis=-1)
-            wrong = ~finite | ~(mass > 0) | ~(moments[..., 0] > 0) | ~triangle
+            wrong = ~finite | ~(mass > 0) | ~(moments[..., 0] > 0) | ~_triangle(moments)
             bad |= wrong.any(axis=1)
             if messages:
                 for row, j in zip(*np.nonzero(wrong)):
@@ -331,3 +329,12 @@ def _principal(values: np.ndarray) -> tuple:
     scale = np.where(scale > 0, scale, 1.0)
     moments = np.linalg.eigvalsh(tensor / scale[..., None, None]) * scale[..., None]
     return mass, moments, finite
+
+
+def _triangle(moments: np.ndarray) -> np.ndarray:
+    """Whether principal moments ``(..., 3)`` satisfy I_i <= I_j + I_k (the largest at most
+    half their sum), with :data:`TRIANGLE_TOLERANCE` of relative slack and an absolute one
+    at rounding level of their size."""
+    size = np.max(np.abs(moments), axis=-1)
+    return (2.0 * moments.max(axis=-1)
+            <= moments.sum(axis=-1) * (1.0 + TRIANGLE_TOLERANCE) + 1e-12 * size)
