@@ -73,7 +73,7 @@ def test_valid_control_problem():
 def test_kinematic_files_are_not_control_problems():
     p = mbuq.load(EXAMPLES / "scara_kinematics.toml")
     assert not p.is_control and p.dynamics is None and p.control is None
-    with pytest.raises(AttributeError, match="not a control problem"):
+    with pytest.raises(AttributeError, match="no \\[bodies\\] or \\[dynamics\\]"):
         getattr(p, "dynamics_model")  # noqa: B009 - the access itself must raise
 
 
@@ -107,9 +107,12 @@ def test_multiline_energies():
     ('theta = "pi/4*(1 - cos(pi*t))"', 'theta = "pi/4*l*t"',
      "c.toml: trajectory.theta = 'pi/4*l*t': name 'l' may not be used here: desired "
      "trajectories may not depend on parameters"),
-    ('theta = "pi/4*(1 - cos(pi*t))"', 'phi = "t"', "c.toml: trajectory.phi: unknown coordinate"),
-    ("theta = {}", "theta = { driven = true }",
-     "c.toml: coordinates.theta = {'driven': True}: unexpected keys ['driven']"),
+    ('theta = "pi/4*(1 - cos(pi*t))"', 'phi = "t"',
+     "c.toml: trajectory.phi: unknown or dependent coordinate"),
+    ("theta = {}", "theta = { driven = false }",
+     "c.toml: coordinates.theta = {'driven': False}: unexpected keys ['driven']"),
+    ("theta = {}", 'theta = { guess = 0.1 }',
+     "c.toml: coordinates.theta = {'guess': 0.1}: unexpected keys ['guess']"),
     ("theta = {}", 'theta = "x"', "coordinates.theta = 'x': expected {}"),
     ('kinetic = "m*l**2/2*theta_dot**2"', 'kinetic = "m*l**2/2*theta_dot**2*t"',
      "c.toml: dynamics.kinetic = 'm*l**2/2*theta_dot**2*t': name 't' may not be used here"),
@@ -133,9 +136,10 @@ def test_multiline_energies():
     ("stop = 1.0", "stop = -1.0", "stop must exceed start"),
     ("[time]", "[motion]\nt = { start = 0.0, stop = 1.0, steps = 3 }\n[time]",
      "c.toml: [motion]: a control problem takes its time grid from [time]"),
-    ("[time]", "[constraints]\nc = \"theta\"\n[time]", "c.toml: [constraints]: control problems "
-                                                      "are fully actuated open chains"),
-    ("[time]", "[outputs]\nx = \"l*sin(theta)\"\n[time]", "[outputs] are not supported"),
+    ("[time]", "[constraints]\nc = \"theta\"\n[time]", "c.toml: [constraints]: 1 constraints "
+                                                      "for 0 dependent coordinates"),
+    ("[time]", "[outputs]\nx = \"l*theta_dot\"\n[time]",
+     "c.toml: outputs.x: outputs of a control problem are functions of the coordinates only"),
 ])
 def test_errors_name_file_key_and_value(old, new, expected):
     assert expected in error(edit(PENDULUM, old, new))
@@ -159,8 +163,8 @@ def test_control_sections_need_dynamics():
     [trajectory]
     x = "t"
     """
-    assert "c.toml: [trajectory]: this section belongs to a control problem, which needs a " \
-           "[dynamics] section" in error(kinematic)
+    assert "c.toml: [dynamics]: a control problem needs its dynamics: a [bodies] section or " \
+           "[dynamics] kinetic" in error(kinematic)
 
 
 def test_examples_load():

@@ -1,9 +1,12 @@
 """The control sections of a problem file: ``[dynamics]``, ``[trajectory]``, ``[control]``,
 ``[time]`` (format: ``docs/problem-files.md``, "Control problems").
 
-A file with ``[dynamics]`` is a control problem: a fully actuated open chain
-given by its energies, a desired trajectory q_d(t) and a computed-torque
-controller. :func:`control_problem` reads it with the helpers of the kinematic
+A file with ``[control]`` (or ``[trajectory]``, ``[time]``) is a control problem: a
+chain given by its bodies or energies, a desired trajectory of its actuated coordinates
+and a computed-torque controller. An open chain is fully actuated; in a closed chain
+(``[constraints]``) the coordinates written ``{ guess = ... }`` are dependent, follow
+from the constraints, and the reduced dynamics drive the actuated ones.
+:func:`control_problem` reads it with the helpers of the kinematic
 loader (:class:`mbuq.io.problem_file._Loader`), so parameters, germs, names
 and messages follow the same rules.
 """
@@ -11,34 +14,21 @@ and messages follow the same rules.
 from __future__ import annotations
 
 import numpy as np
-import sympy
 
 from ..model.dynamics import CONTROLLER_MODELS, LAWS, ControlSpec, Dynamics
 from ..model.expressions import differentiate, parse_value
 from ..model.problem import Coordinate, Problem, TimeGrid
+from .dynamics_file import energies, expression, generalized_forces
 
-__all__ = ["CONTROL_SECTIONS", "control_problem", "refuse_control_sections"]
+__all__ = ["CONTROL_SECTIONS", "control_problem", "check_mass_matrix"]
 
 #: Sections that only a control problem may have (besides ``[dynamics]`` itself).
 CONTROL_SECTIONS = ("trajectory", "control", "time")
 #: Kinematic sections that make no sense for a fully actuated open chain driven by forces.
 _KINEMATIC_ONLY = {
-    "constraints": "control problems are fully actuated open chains: closed-chain "
-                   "[constraints] are not supported with [dynamics]",
-    "outputs": "[outputs] are not supported with [dynamics]; the results are the joint "
-               "motion, the tracking error and the driving forces",
     "motion": "a control problem takes its time grid from [time], not [motion]",
 }
-_DYNAMICS_KEYS = ("kinetic", "potential", "forces")
 _CONTROL_KEYS = ("law", "kp", "kd", "ki", "initial_error", "controller_model")
-
-
-def refuse_control_sections(loader) -> None:
-    """In a kinematic file (no ``[dynamics]``), refuse the control-only sections."""
-    for name in CONTROL_SECTIONS:
-        if name in loader.data:
-            raise loader.err(f"[{name}]", None, "this section belongs to a control problem, "
-                                                "which needs a [dynamics] section")
 
 
 def control_problem(loader, name: str, description: str) -> Problem:
@@ -57,25 +47,55 @@ def control_problem_from(loader, name: str, description: str, parameters: list,
     for section, reason in _KINEMATIC_ONLY.items():
         if section in loader.data:
             raise loader.err(f"[{section}]", None, reason)
-    required = CONTROL_SECTIONS if robot is not None else ("dynamics",) + CONTROL_SECTIONS
-    for section in required:
+    if robot is not None:
+        for section in ("constraints", "outputs", "bodies"):
+            if section in loader.data:
+                raise loader.err(f"[{section}]", None, "a robot's control problem takes its "
+                                 "chain and inertias from its URDF")
+    elif "dynamics" not in loader.data and "bodies" not in loader.data:
+        raise loader.err("[dynamics]", None, "a control problem needs its dynamics: a "
+                         "[bodies] section or [dynamics] kinetic (and potential)")
+    for section in CONTROL_SECTIONS:
         loader.table(section, required=True)
 
-    names = _coordinates(loader)
+    coordinates_raw = _coordinates(loader)
+    names = list(coordinates_raw)
     velocities = loader.velocities(names, "in [dynamics]")
+    q = [loader.symbols[n] for n in names]
     if robot is None:
-        kinetic, potential, forces = _dynamics(loader, names)
+        kinetic, potential, bodies = energies(loader, q, velocities, parameters)
+        forces = generalized_forces(loader, names)
     else:
         _robot_coordinates(loader, names, robot.description)
-        kinetic, potential, forces = None, None, _forces(loader, names, robot_only=True)
-    trajectory = _trajectory(loader, names)
-    control = _control(loader, len(names))
+        kinetic, potential, bodies = None, None, ()
+        forces = generalized_forces(loader, names, robot_only=True)
+    actuated = [n for n in names if "guess" not in coordinates_raw[n]]
+    trajectory = _trajectory(loader, actuated)
+    control = _control(loader, len(actuated))
     t = loader.symbols["t"]
+    desired = dict(zip(actuated, trajectory))
     coordinates = []
-    for coordinate, q_d in zip(names, trajectory):
-        velocity = differentiate(q_d, t)
-        coordinates.append(Coordinate(coordinate, True, q_d, velocity,
-                                      differentiate(velocity, t)))
+    for coordinate in names:
+        if coordinate in desired:
+            velocity = differentiate(desired[coordinate], t)
+            coordinates.append(Coordinate(coordinate, True, desired[coordinate], velocity,
+                                          differentiate(velocity, t)))
+        else:
+            coordinates.append(Coordinate(coordinate, False, guess=_guess(
+                loader, coordinate, coordinates_raw[coordinate]["guess"])))
+    constraints = loader.equations("constraints", "constraints")
+    outputs = loader.equations("outputs", "outputs")
+    velocity_outputs = [e.name for e in outputs if e.expr.free_symbols & set(velocities)]
+    if velocity_outputs:
+        raise loader.err(f"outputs.{velocity_outputs[0]}", None, "outputs of a control "
+                         "problem are functions of the coordinates only (their velocity "
+                         "level is reported)")
+    loader.check_structure(coordinates, constraints)
+    if len(constraints) > len(names) - len(actuated):
+        raise loader.err("[constraints]", None, f"{len(constraints)} constraints for "
+                         f"{len(names) - len(actuated)} dependent coordinates: a controlled "
+                         "closed chain needs independent constraints, one per dependent "
+                         "coordinate")
     problem = Problem(
         name=name,
         source=loader.source,
@@ -83,62 +103,51 @@ def control_problem_from(loader, name: str, description: str, parameters: list,
         parameters=tuple(parameters),
         random_variables=tuple(random_variables),
         coordinates=tuple(coordinates),
-        constraints=(),
-        outputs=(),
+        constraints=tuple(constraints),
+        outputs=tuple(outputs),
         motion=TimeGrid(control.start, control.stop, control.steps),
         analysis=loader.analysis("control"),
         description=description,
         dynamics=Dynamics(kinetic, potential, tuple(forces), tuple(velocities),
-                          tuple(trajectory)),
+                          tuple(trajectory), bodies),
         control=control,
         robot=robot,
     )
-    _check_mass_matrix(loader, problem)
+    check_mass_matrix(loader, problem)
     return problem
 
 
 # -- sections ------------------------------------------------------------------------
-def _coordinates(loader) -> list:
+def _coordinates(loader) -> dict:
+    """``{name: spec}``: ``{}`` (or ``{ driven = true }``) for an actuated coordinate,
+    ``{ guess = ... }`` for a dependent one of a closed chain."""
     raw = loader.table("coordinates", required=True)
     if not raw:
         raise loader.err("[coordinates]", None, "declare at least one coordinate")
+    closed = "constraints" in loader.data
+    dependent = " or { guess = ... } (a dependent one)" if closed else ""
     for name, spec in raw.items():
         key = f"coordinates.{name}"
         if not isinstance(spec, dict):
-            raise loader.err(key, spec, "expected {} (every coordinate of a control problem is "
-                                        "actuated and follows its [trajectory])")
-        if spec:
+            raise loader.err(key, spec, "expected {} (an actuated coordinate, which follows "
+                                        f"its [trajectory]){dependent}")
+        allowed = ("guess",) if closed and "guess" in spec else ("driven",)
+        extra = [k for k in spec if k not in allowed]
+        if extra or spec.get("driven", True) is not True:
             raise loader.err(key, spec, f"unexpected keys {sorted(spec)}: in a control problem "
-                                        f"write {name} = {{}}; the motion comes from "
-                                        "[trajectory] and the controller")
+                             f"write {name} = {{}} for an actuated coordinate (the motion comes "
+                             f"from [trajectory] and the controller){dependent}")
         loader.declare("coordinates", name)
-    return list(raw)
+    if all("guess" in spec for spec in raw.values()):
+        raise loader.err("[coordinates]", None, "no actuated coordinate: write at least one "
+                                                "as name = {}")
+    return raw
 
 
-def _expression(loader, key: str, value, allowed: tuple, time: bool, context: str):
-    if not isinstance(value, (str, int, float)) or isinstance(value, bool):
-        raise loader.err(key, value, "expected an expression string")
-    if isinstance(value, str):
-        # Energies are long: TOML multi-line strings are welcome, line breaks are spaces.
-        value = " ".join(value.split())
-    return parse_value(value, loader.names(*allowed, time=time), where=loader.where(key),
-                       forbidden=loader.forbidden(allowed, time, context))
-
-
-def _dynamics(loader, names: list):
-    raw = loader.table("dynamics")
-    extra = [k for k in raw if k not in _DYNAMICS_KEYS]
-    if extra:
-        raise loader.err(f"dynamics.{extra[0]}", None,
-                         f"unknown key; expected {list(_DYNAMICS_KEYS)}")
-    if "kinetic" not in raw:
-        raise loader.err("dynamics", raw, "the kinetic energy 'kinetic' is required")
-    kinetic = _expression(loader, "dynamics.kinetic", raw["kinetic"],
-                          ("coordinates", "velocities", "parameters"), False,
-                          "the kinetic energy")
-    potential = _expression(loader, "dynamics.potential", raw.get("potential", 0),
-                            ("coordinates", "parameters"), False, "the potential energy")
-    return kinetic, potential, _forces(loader, names)
+def _guess(loader, name: str, value):
+    return parse_value(value, loader.names("parameters"),
+                       where=loader.where(f"coordinates.{name}.guess"),
+                       forbidden=loader.forbidden(("parameters",), False, "guesses"))
 
 
 def _robot_coordinates(loader, names: list, robot) -> None:
@@ -154,47 +163,18 @@ def _robot_coordinates(loader, names: list, robot) -> None:
                          "missing; list every movable joint as joint = {}")
 
 
-def _forces(loader, names: list, robot_only: bool = False) -> list:
-    """``[dynamics] forces`` (friction), one expression per coordinate (0 if not given);
-    for a robot, the only key ``[dynamics]`` may have."""
-    raw = loader.table("dynamics")
-    if robot_only:
-        extra = [k for k in raw if k != "forces"]
-        if extra:
-            raise loader.err(f"dynamics.{extra[0]}", None,
-                             "a robot's kinetic and potential energies come from its URDF; "
-                             "[dynamics] may only give 'forces' (friction)")
-    forces_raw = raw.get("forces", {})
-    if not isinstance(forces_raw, dict):
-        raise loader.err("dynamics.forces", forces_raw,
-                         "expected a table { coordinate = \"expression\", ... }")
-    forces = []
-    for coordinate, _value in forces_raw.items():
-        if coordinate not in names:
-            raise loader.err(f"dynamics.forces.{coordinate}", None,
-                             f"unknown coordinate; expected one of {names}")
-    for coordinate in names:
-        if coordinate in forces_raw:
-            forces.append(_expression(loader, f"dynamics.forces.{coordinate}",
-                                      forces_raw[coordinate],
-                                      ("coordinates", "velocities", "parameters"), False,
-                                      "generalized forces"))
-        else:
-            forces.append(sympy.Integer(0))
-    return forces
-
-
 def _trajectory(loader, names: list) -> list:
     raw = loader.table("trajectory")
     extra = [k for k in raw if k not in names]
     if extra:
         raise loader.err(f"trajectory.{extra[0]}", None,
-                         f"unknown coordinate; expected one of {names}")
+                         f"unknown or dependent coordinate; expected one of the actuated "
+                         f"{names}")
     missing = [n for n in names if n not in raw]
     if missing:
         raise loader.err("[trajectory]", None, f"no desired trajectory for coordinate(s) "
                                                f"{missing}; give one expression in t for each")
-    return [_expression(loader, f"trajectory.{n}", raw[n], (), True, "desired trajectories")
+    return [expression(loader, f"trajectory.{n}", raw[n], (), True, "desired trajectories")
             for n in names]
 
 
@@ -254,15 +234,22 @@ def _time(loader):
     return grid.start, grid.stop, grid.steps
 
 
-def _check_mass_matrix(loader, problem: Problem) -> None:
-    """M must be free of velocities and positive definite along q_d at the nominal values."""
+def check_mass_matrix(loader, problem: Problem) -> None:
+    """M must be free of velocities and, for an open chain, positive definite along q_d at
+    the nominal values (a closed chain's reduced M is checked along its solved motion, by
+    the model)."""
     model = problem.dynamics_model
     velocity = model.velocity_dependent_mass
     if velocity:
-        raise loader.err("dynamics.kinetic", str(problem.dynamics.kinetic),
+        key, value = (("bodies", None) if problem.dynamics.bodies
+                      else ("dynamics.kinetic", str(problem.dynamics.kinetic)))
+        raise loader.err(key, value,
                          f"the mass matrix ∂²T/∂q̇² depends on {[str(v) for v in velocity]}; "
                          "the kinetic energy must be quadratic in the velocities")
-    key = "dynamics.kinetic" if problem.robot is None else "robot.urdf"
+    if problem.constraints or problem.control is None:
+        return
+    key = ("robot.urdf" if problem.robot is not None
+           else "bodies" if problem.dynamics.bodies else "dynamics.kinetic")
     nominal = problem.nominal_parameters
     found = model.violations(nominal[None, :])[0]
     for where, wrong in ((key, model.fixed_violations()),

@@ -19,6 +19,7 @@ import numpy as np
 import sympy
 
 from ..errors import DistributionError, ProblemFileError
+from ..model.dynamics import Dynamics
 from ..model.expressions import (
     RESERVED,
     differentiate,
@@ -37,7 +38,8 @@ from ..model.problem import (
     TimeGrid,
 )
 from ..pce.distributions import Normal, Uniform, distribution_from_dict
-from .control_file import control_problem, refuse_control_sections
+from .control_file import CONTROL_SECTIONS, check_mass_matrix, control_problem
+from .dynamics_file import energies, generalized_forces
 from .robot_file import robot_problem
 from .text_file import read_text
 
@@ -54,7 +56,8 @@ SECTIONS = (
     "outputs",
     "motion",
     "analysis",
-    # control problems (mbuq.io.control_file)
+    # dynamics (mbuq.io.dynamics_file) and control problems (mbuq.io.control_file)
+    "bodies",
     "dynamics",
     "trajectory",
     "control",
@@ -263,19 +266,19 @@ class _Loader:
             raise self.err("description", description, "expected a string")
         if "robot" in self.data:
             return robot_problem(self, name, description)
-        if "dynamics" in self.data:
+        if any(section in self.data for section in CONTROL_SECTIONS):
             return control_problem(self, name, description)
-        refuse_control_sections(self)
 
         random_variables = self.germs()
         parameters, param_rvs = self.parameters()
         random_variables += param_rvs
         coordinates = self.coordinates()
-        self.velocities([c.name for c in coordinates])
+        velocities = self.velocities([c.name for c in coordinates])
         constraints = self.equations("constraints", "constraints")
         outputs = self.equations("outputs", "outputs")
         self.check_structure(coordinates, constraints)
-        return Problem(
+        dynamics = self.dynamics(coordinates, velocities, constraints, outputs, parameters)
+        problem = Problem(
             name=name,
             source=self.source,
             symbols=dict(self.symbols),
@@ -287,7 +290,30 @@ class _Loader:
             motion=self.motion(),
             analysis=self.analysis(),
             description=description,
+            dynamics=dynamics,
         )
+        if dynamics is not None:
+            check_mass_matrix(self, problem)
+        return problem
+
+    def dynamics(self, coordinates, velocities, constraints, outputs, parameters):
+        """The masses of a kinematic file (``[bodies]`` or ``[dynamics]``), or None: with
+        them it also reports the driving forces and the constraint reactions."""
+        if "bodies" not in self.data and "dynamics" not in self.data:
+            return None
+        q = [self.symbols[c.name] for c in coordinates]
+        names = [c.name for c in coordinates]
+        kinetic, potential, bodies = energies(self, q, velocities, parameters,
+                                              kinetic_required=True)
+        forces = generalized_forces(self, names)
+        taken = {c.name: "[coordinates]" for c in coordinates}
+        taken.update({e.name: "[outputs]" for e in outputs})
+        for e in constraints:
+            if e.name in taken:
+                raise self.err(f"constraints.{e.name}", None, f"{e.name!r} names a quantity "
+                               f"of {taken[e.name]}; with dynamics, each constraint's "
+                               "reaction is reported under its name: rename it")
+        return Dynamics(kinetic, potential, tuple(forces), tuple(velocities), (), bodies)
 
     def germs(self) -> list:
         out = []

@@ -42,6 +42,7 @@ _KINEMATIC_REFUSED = {
     "constraints": "a robot is a serial chain: it has no [constraints]",
     "outputs": "a robot's outputs are the origins of the links listed in [robot] frames",
     "dynamics": "[dynamics] belongs to a robot control problem, which needs [control]",
+    "bodies": "a robot's bodies are the links of its URDF",
     "trajectory": "[trajectory] belongs to a robot control problem, which needs [control]",
     "time": "[time] belongs to a robot control problem, which needs [control]; a kinematic "
             "problem's time grid is [motion]",

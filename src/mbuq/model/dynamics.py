@@ -74,14 +74,19 @@ class Dynamics:
     velocities : tuple of sympy.Symbol
         The velocity symbols ``<name>_dot``, coordinate order.
     trajectory : tuple of sympy.Expr
-        Desired motions q_d,i(t) (rad or m).
+        Desired motions q_d,i(t) (rad or m) of the actuated coordinates (control problems;
+        empty for a kinematic problem, whose motion is its driven coordinates').
+    bodies : tuple of mbuq.model.bodies.Body
+        The ``[bodies]`` the energies were derived from (empty when the file gives the
+        energies).
     """
 
     kinetic: sympy.Expr
     potential: sympy.Expr
     forces: tuple
     velocities: tuple
-    trajectory: tuple
+    trajectory: tuple = ()
+    bodies: tuple = ()
 
 
 @dataclass(frozen=True)
@@ -196,7 +201,8 @@ class DynamicsModel:
         self.t = sym["t"]
         self.mass_matrix, self.bias_vector = lagrange_equations(
             dyn.kinetic, dyn.potential, dyn.forces, self.q, self.qd)
-        self.trajectory_matrix = trajectory_matrix(dyn.trajectory, self.t)
+        self.trajectory_matrix = trajectory_matrix(dyn.trajectory, self.t) \
+            if dyn.trajectory else None
 
     @property
     def velocity_dependent_mass(self) -> list:
@@ -244,5 +250,6 @@ class DynamicsModel:
 
     def prepare(self) -> None:
         """Generate every kernel now (so that timings exclude code generation)."""
-        for kernel in (self.mass, self.bias, self.trajectory):
+        for kernel in (self.mass, self.bias) + (
+                (self.trajectory,) if self.trajectory_matrix is not None else ()):
             kernel.generate()

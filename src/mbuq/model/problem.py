@@ -150,7 +150,9 @@ class Problem:
     motion: TimeGrid | None = None
     analysis: dict = field(default_factory=dict)
     description: str = ""
-    #: Control problems only (``[dynamics]`` in the file): energies, forces, trajectory.
+    #: Problems with dynamics (``[bodies]`` or ``[dynamics]`` in the file): energies,
+    #: forces and, for control problems, the trajectory
+    #: (:class:`~mbuq.model.dynamics.Dynamics`).
     dynamics: object = None
     #: Control problems only: the controller and time grid
     #: (:class:`~mbuq.model.dynamics.ControlSpec`).
@@ -219,15 +221,20 @@ class Problem:
 
     @property
     def is_control(self) -> bool:
-        """True for a control problem (the file has ``[dynamics]``)."""
+        """True for a control problem (the file has ``[control]``)."""
+        return self.control is not None
+
+    @property
+    def has_dynamics(self) -> bool:
+        """True when the problem has masses (``[bodies]``, ``[dynamics]`` or a URDF robot's
+        control): a kinematic one then reports driving forces and reactions."""
         return self.dynamics is not None
 
     @property
     def kind(self) -> str:
         """Which model of :mod:`mbuq.models` propagates it: ``"control"`` (a
-        computed-torque closed loop: the file has ``[dynamics]`` or, with a robot,
-        ``[control]``), ``"robot"`` (the frames of a URDF robot along driven joint
-        motions) or ``"kinematic"``."""
+        computed-torque closed loop: the file has ``[control]``), ``"robot"`` (the frames
+        of a URDF robot along driven joint motions) or ``"kinematic"``."""
         if self.is_control:
             return "control"
         return "kinematic" if self.robot is None else "robot"
@@ -281,9 +288,9 @@ class Problem:
     @cached_property
     def dynamics_model(self):
         """M(q; s), N(q, q̇; s) and their kernels (:class:`mbuq.model.dynamics.DynamicsModel`);
-        control problems only."""
+        problems with dynamics only (:attr:`has_dynamics`)."""
         if self.dynamics is None:
-            raise AttributeError(f"problem {self.name!r} has no [dynamics]: not a control problem")
+            raise AttributeError(f"problem {self.name!r} has no [bodies] or [dynamics]")
         return DynamicsModel(self) if self.robot is None else RobotDynamicsModel(self)
 
     @cached_property

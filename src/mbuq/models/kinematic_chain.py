@@ -6,7 +6,10 @@ solver); the quantities are the dependent coordinates, the driven coordinates
 whose motion depends on a random variable, and the outputs, at the levels
 position, velocity and acceleration (outputs in the coordinate velocities have no
 acceleration level: :meth:`KinematicChain.settings` names them, and the result leaves
-them out). Its intrusive schemes are the stochastic
+them out). A problem with dynamics (``[bodies]`` or ``[dynamics]``) also reports the
+levels ``force`` (the driving force of every driven coordinate) and ``reaction`` (the
+multipliers of its constraints), by inverse dynamics along the solved motion
+(:mod:`mbuq.dynamics.constrained`). Its intrusive schemes are the stochastic
 Galerkin method and the thesis's projected Newton
 (:mod:`mbuq.models.kinematic_galerkin`); Monte Carlo can run it through kernels
 compiled with numba (:mod:`mbuq.compiled`).
@@ -21,8 +24,9 @@ import numpy as np
 
 from .. import compiled
 from ..compiled import backend as compiled_backend
+from ..dynamics.constrained import constrained_inverse_dynamics
 from ..engine.model import Model, Solution, register_model
-from ..errors import MissingDependencyError
+from ..errors import BackendError, MissingDependencyError
 from ..kinematics.batch import BatchSolver
 from ..kinematics.memory import keep_heap_pad
 from ..kinematics.solver import motion_grid
@@ -83,7 +87,6 @@ class KinematicChain(Model):
 
     kind = "kinematic"
     intrusive = {"galerkin": ("tol", "max_iter"), "projected-newton": ("tol", "max_iter")}
-    levels = KINEMATIC_LEVELS
 
     def __init__(self, problem):
         super().__init__(problem)
@@ -98,6 +101,11 @@ class KinematicChain(Model):
     @property
     def quantities(self) -> tuple:
         return self.quantity_set.names
+
+    @property
+    def levels(self) -> tuple:
+        """:data:`KINEMATIC_LEVELS`, then ``force`` and ``reaction`` with dynamics."""
+        return self.quantity_set.levels
 
     @cached_property
     def solver(self) -> BatchSolver:
@@ -145,11 +153,17 @@ class KinematicChain(Model):
         values = {"position": np.concatenate([q[index], z]),
                   "velocity": np.concatenate([qd[index], zd]),
                   "acceleration": np.concatenate([qdd[index], zdd])}
+        if self.problem.has_dynamics:
+            force, reaction = constrained_inverse_dynamics(self.problem, q, qd, qdd, columns)
+            values = self.quantity_set.complete(values, force, reaction)
         return Solution(values, status, {"q": q})
 
     def compiled_kernel(self):
         if not compiled.available():
             raise MissingDependencyError("numba is not installed (pip install 'mbuq[fast]')")
+        if self.problem.has_dynamics:
+            raise BackendError("the compiled kernel solves kinematics only; the driving "
+                               "forces and reactions of a problem with dynamics run on numpy")
         return compiled_backend.kernel_for(self.problem, self.steps)
 
     def galerkin_coefficients(self, method, setup, screened, *, tol, max_iter):

@@ -22,8 +22,9 @@ below the truncation error of the expansion at the same order, so the result
 is the Galerkin solution to the accuracy that matters. The grid falls back to
 a Smolyak grid of level ``P + 1`` (:func:`mbuq.engine.spectral.default_grid`) when the
 tensor grid would exceed 20 000 nodes.
-Outputs ``Z = Ψ(q; s)`` and random driven coordinates are projected with the
-same grid.
+Outputs ``Z = Ψ(q; s)``, random driven coordinates and, with dynamics, the driving
+forces and reactions (the inverse dynamics of :mod:`mbuq.dynamics.constrained` at the
+nodes, from the expanded motion) are projected with the same grid.
 """
 
 from __future__ import annotations
@@ -31,6 +32,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.sparse.linalg import LinearOperator, gmres
 
+from ..dynamics.constrained import constrained_inverse_dynamics
 from ..errors import ConvergenceError, SingularConfigurationError
 from ..kinematics.linalg import solve_stacked
 from ..kinematics.solver import output_levels
@@ -76,6 +78,8 @@ def galerkin_coefficients(method, problem, quantities, setup, q_nodes, tol, max_
     Qc, QDc, QDDc = np.zeros(shape), np.zeros(shape), np.zeros(shape)
     n_o = len(problem.outputs)
     Zc, ZDc, ZDDc = (np.zeros((n_terms, n_t, n_o)) for _ in range(3))
+    Fc = np.zeros((n_terms, n_t, len(quantities.forces)))
+    Rc = np.zeros((n_terms, n_t, len(quantities.reactions)))
     iterations = []
     for j, t in enumerate(times):
         drive = kern.drive.numpy(parameters, float(t))
@@ -93,7 +97,12 @@ def galerkin_coefficients(method, problem, quantities, setup, q_nodes, tol, max_
         if n_o:
             z, zd, zdd = output_levels(kern, q, qd, qdd, parameters)
             Zc[:, j], ZDc[:, j], ZDDc[:, j] = (setup.project(a) for a in (z, zd, zdd))
-    levels = quantities.from_arrays(Qc, QDc, QDDc, Zc, ZDc, ZDDc)
+        if quantities.forces:
+            force, reaction = constrained_inverse_dynamics(problem, q.T, qd.T, qdd.T,
+                                                           parameters.T)
+            Fc[:, j], Rc[:, j] = setup.project(force.T), setup.project(reaction.T)
+    levels = quantities.complete(quantities.from_arrays(Qc, QDc, QDDc, Zc, ZDc, ZDDc),
+                                 Fc, Rc, axis=-1)
     return levels, {"newton_iterations": iterations if problem.time is not None
                     else iterations[0]}
 
