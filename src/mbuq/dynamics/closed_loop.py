@@ -21,6 +21,13 @@ explicit high-order method is the cheap way to tight tolerances. With a batch
 the step size is shared, and the error estimate is the RMS over all samples'
 components; samples differ smoothly, so that is close to each sample's own.
 Outputs at the requested times come from the method's dense output.
+
+Closed chains (``[constraints]``): v are the actuated coordinates and M, N the reduced
+M_r(v), N_r(v, v̇) of :mod:`mbuq.dynamics.reduced`; the state also carries the
+dependent coordinates u (the plant's, and the controller's when its parameters differ),
+integrated with u̇ = A v̇ and put back on Φ(u, v; s) = 0 by Newton's method at every
+evaluation. They only keep Newton on its assembly branch along the motion: the values
+used are always the assembled ones.
 """
 
 from __future__ import annotations
@@ -31,6 +38,7 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 from ..errors import ConvergenceError
+from .reduced import ReducedDynamics
 
 __all__ = ["ClosedLoopMotion", "ClosedLoopSystem", "simulate", "SOLVER"]
 
@@ -71,11 +79,24 @@ class ClosedLoopMotion:
     force: np.ndarray
     nfev: int = 0
     solver: dict = field(default_factory=dict)
+    #: Closed chains: ``u``, ``ud`` (dependent coordinates), ``z``, ``zd`` (outputs) and
+    #: their errors ``error_u``, ``error_z`` against the nominal chain on the desired
+    #: motion, each ``(B, n_t, ·)``.
+    dependent: dict | None = None
 
     def levels(self) -> dict:
-        """``{"position", "velocity", "error", "force"}`` arrays, shape ``(B, n_t, n)``."""
-        return {"position": self.q, "velocity": self.qd, "error": self.error,
-                "force": self.force}
+        """``{"position", "velocity", "error", "force"}`` arrays, shape ``(B, n_t, n)``:
+        the actuated coordinates, then (closed chains) the dependent ones and the outputs
+        (NaN in ``force``, which only the actuated coordinates have)."""
+        if self.dependent is None:
+            return {"position": self.q, "velocity": self.qd, "error": self.error,
+                    "force": self.force}
+        d = self.dependent
+        blank = np.full(d["u"].shape[:-1] + (d["u"].shape[-1] + d["z"].shape[-1],), np.nan)
+        return {"position": np.concatenate([self.q, d["u"], d["z"]], axis=-1),
+                "velocity": np.concatenate([self.qd, d["ud"], d["zd"]], axis=-1),
+                "error": np.concatenate([self.error, d["error_u"], d["error_z"]], axis=-1),
+                "force": np.concatenate([self.force, blank], axis=-1)}
 
 
 class ClosedLoopSystem:
@@ -95,12 +116,18 @@ class ClosedLoopSystem:
         self.problem = problem
         self.model = problem.dynamics_model
         self.spec = problem.control
-        self.n = len(problem.coordinates)
+        self.n = len(problem.driven_names)
         self.plant = np.atleast_2d(np.asarray(plant, dtype=float))
         self.same = controller is None
         self.controller = self.plant if self.same else np.asarray(controller, dtype=float)
         self.integral = self.spec.integral
-        self.n_state = 3 * self.n if self.integral else 2 * self.n
+        self.reduced = ReducedDynamics(problem) if problem.constraints else None
+        base = 3 * self.n if self.integral else 2 * self.n
+        k = self.reduced.k if self.reduced is not None else 0
+        #: Where the plant's and the controller's dependent coordinates lie in the state.
+        self.plant_u = slice(base, base + k)
+        self.controller_u = slice(base + k, base + (k if self.same else 2 * k))
+        self.n_state = self.controller_u.stop
 
     @property
     def batch(self) -> int:
@@ -112,6 +139,14 @@ class ClosedLoopSystem:
         y0 = np.zeros((self.batch, self.n_state))
         y0[:, : self.n] = desired[0] - self.spec.initial_error
         y0[:, self.n: 2 * self.n] = desired[1]
+        if self.reduced is not None:
+            v0, reduced = y0[:, : self.n], self.reduced
+            where = f"at the start, t={self.spec.start:g} s"
+            y0[:, self.plant_u] = reduced.positions(v0, reduced.guess(self.plant), self.plant,
+                                                    where)
+            if not self.same:
+                y0[:, self.controller_u] = reduced.positions(
+                    v0, reduced.guess(self.controller), self.controller, where)
         return y0
 
     def outer_loop(self, desired, q, qd, z):
@@ -129,26 +164,43 @@ class ClosedLoopSystem:
         n = self.n
         plant, controller, same = self.plant, self.controller, self.same
         q, qd = y[:, :n], y[:, n: 2 * n]
-        z = y[:, 2 * n:] if self.integral else None
+        z = y[:, 2 * n: 3 * n] if self.integral else None
         desired = self.model.trajectory.numpy(float(t))
         e, _, accel = self.outer_loop(desired, q, qd, z)
-        mass_p = self.model.mass.numpy(q, plant)
-        bias_p = self.model.bias.numpy(q, qd, plant)
+        out = np.empty_like(y)
+        if self.reduced is not None:
+            mass_p, bias_p, mass_c, bias_c = self._reduced(t, y, q, qd, out)
+        else:
+            mass_p = self.model.mass.numpy(q, plant)
+            bias_p = self.model.bias.numpy(q, qd, plant)
+            if not same:
+                mass_c = self.model.mass.numpy(q, controller)
+                bias_c = self.model.bias.numpy(q, qd, controller)
         if same:
             # f - N_p = M_p (q̈_d - w): kept as a solve (not short-cut to q̈ = q̈_d - w)
             # so that the batch shows numerically that the motion is parameter-free.
             rhs = np.einsum("bij,bj->bi", mass_p, accel)
         else:
-            mass_c = self.model.mass.numpy(q, controller)
-            bias_c = self.model.bias.numpy(q, qd, controller)
             rhs = np.einsum("bij,bj->bi", mass_c, accel) + bias_c - bias_p
         qdd = np.linalg.solve(mass_p, rhs[..., None])[..., 0]
-        out = np.empty_like(y)
         out[:, :n] = qd
         out[:, n: 2 * n] = qdd
         if self.integral:
-            out[:, 2 * n:] = e
+            out[:, 2 * n: 3 * n] = e
         return out
+
+    def _reduced(self, t, y, v, vd, out) -> tuple:
+        """M_r, N_r of the plant and the controller at the states ``y``; writes the
+        dependent coordinates' rates into ``out``."""
+        reduced, where = self.reduced, f"at t={float(t):.6g} s"
+        u = reduced.positions(v, y[:, self.plant_u], self.plant, where)
+        mass_p, bias_p, out[:, self.plant_u], _, _ = reduced.reduce(v, vd, u, self.plant)
+        if self.same:
+            return mass_p, bias_p, None, None
+        u = reduced.positions(v, y[:, self.controller_u], self.controller, where)
+        mass_c, bias_c, out[:, self.controller_u], _, _ = reduced.reduce(v, vd, u,
+                                                                        self.controller)
+        return mass_p, bias_p, mass_c, bias_c
 
     def outputs(self, times, states: np.ndarray, controller=None) -> dict:
         """Positions, velocities, errors, integral and forces from states ``(..., n_t, n_state)``.
@@ -161,13 +213,47 @@ class ClosedLoopSystem:
             controller = self.controller if self.controller.ndim == 1 else \
                 self.controller[:, None, :]
         q, qd = states[..., :n], states[..., n: 2 * n]
-        z = states[..., 2 * n:] if self.integral else None
+        z = states[..., 2 * n: 3 * n] if self.integral else None
         desired = self.model.desired(times)  # (n_t, 3, n): broadcasts over leading axes
         e, ed, accel = self.outer_loop(desired, q, qd, z)
+        if self.reduced is not None:
+            return self._closed_outputs(times, states, controller, q, qd, z, e, ed, accel)
         mass = self.model.mass.numpy(q, controller)
         force = np.einsum("...ij,...j->...i", mass, accel) + self.model.bias.numpy(q, qd,
                                                                                     controller)
         return {"q": q, "qd": qd, "error": e, "error_rate": ed, "integral": z, "force": force}
+
+    def _closed_outputs(self, times, states, controller, v, vd, z, e, ed, accel) -> dict:
+        """:meth:`outputs` of a closed chain: the forces from the controller's reduced
+        dynamics, and the dependent coordinates and outputs of the plant."""
+        reduced, kernels = self.reduced, self.problem.kernels
+        plant = self.plant[:, None, :] if states.ndim == 3 else self.plant
+        u = reduced.positions(v, states[..., self.plant_u], plant, "at the output times")
+        _, _, ud, q, qd = reduced.reduce(v, vd, u, plant)
+        if self.same:
+            mass, bias = reduced.reduce(v, vd, u, plant)[:2]
+        else:
+            u_c = reduced.positions(v, states[..., self.controller_u], controller,
+                                    "at the output times")
+            mass, bias = reduced.reduce(v, vd, u_c, controller)[:2]
+        force = np.einsum("...ij,...j->...i", mass, accel) + bias
+        out = {"q": v, "qd": vd, "error": e, "error_rate": ed, "integral": z, "force": force}
+        positions = kernels.psi.numpy(q, plant)
+        velocities = np.einsum("...oi,...i->...o", kernels.psi_q.numpy(q, plant), qd)
+        desired_u, desired_z = self.desired_dependent(times)
+        out["dependent"] = {"u": u, "ud": ud, "z": positions, "zd": velocities,
+                            "error_u": desired_u - u, "error_z": desired_z - positions}
+        return out
+
+    def desired_dependent(self, times) -> tuple:
+        """The dependent coordinates and outputs of the nominal chain on the desired motion,
+        ``(n_t, k)`` and ``(n_t, n_o)``: what the errors of a closed chain's dependent
+        coordinates and outputs are measured against."""
+        nominal = self.problem.nominal_parameters
+        v_d = self.model.desired(times)[:, 0]
+        u_d = self.reduced.along(v_d, nominal, times)
+        q_d = self.reduced.assemble(u_d, v_d)
+        return u_d, self.problem.kernels.psi.numpy(q_d, nominal)
 
 
 def simulate(problem, plant, controller=None, *, times=None, solver=None) -> ClosedLoopMotion:
@@ -209,4 +295,5 @@ def simulate(problem, plant, controller=None, *, times=None, solver=None) -> Clo
     states = sol.y.reshape(batch, n_state, times.size).transpose(0, 2, 1)
     out = loop.outputs(times, states)
     return ClosedLoopMotion(times, out["q"], out["qd"], out["error"], out["error_rate"],
-                      out["integral"], out["force"], int(sol.nfev), settings)
+                            out["integral"], out["force"], int(sol.nfev), settings,
+                            out.get("dependent"))

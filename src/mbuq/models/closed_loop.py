@@ -18,18 +18,30 @@ the inverse dynamics along it is evaluated per sample. Parameter sets whose mass
 matrix is not positive definite along the desired motion are reported as
 ``NON_PHYSICAL`` (never integrated). The intrusive scheme ``galerkin`` is in
 :mod:`mbuq.models.closed_loop_galerkin`.
+
+A closed chain (``[constraints]``) is controlled through its actuated coordinates with
+its reduced dynamics (:mod:`mbuq.dynamics.reduced`); its quantities are the actuated
+coordinates, then the dependent ones and the outputs (their errors measured against the
+nominal chain on the desired motion; ``force`` has only the actuated coordinates). Its
+motion is always integrated; a sample whose chain does not assemble along the desired
+motion, or whose reduced mass matrix is not positive definite there, is not integrated
+and keeps the kinematic solver's status (``NON_PHYSICAL`` for the mass matrix).
 """
 
 from __future__ import annotations
 
+from functools import cached_property
+
 import numpy as np
 
 from ..dynamics import inverse_dynamics, mass_positive_definite, plant_motion, simulate
-from ..dynamics.closed_loop import SOLVER
+from ..dynamics.closed_loop import SOLVER, ClosedLoopSystem
+from ..dynamics.reduced import ReducedDynamics
 from ..engine.model import Model, Solution, register_model
 from ..errors import NonPhysicalParameterError, OptionError
 from ..status import Status
 from .closed_loop_galerkin import galerkin_states, plant_forces_pc
+from .kinematic_chain import KinematicChain
 
 __all__ = ["ComputedTorqueLoop", "CONTROL_LEVELS", "TAIL_PROBABILITY"]
 
@@ -70,11 +82,15 @@ class ComputedTorqueLoop(Model):
         if motion == "closed-form" and self.controller_model != "plant":
             raise OptionError("motion='closed-form' holds only for controller_model='plant'; "
                               "the nominal controller's motion is random")
+        self.closed = bool(problem.constraints)
+        if motion == "closed-form" and self.closed:
+            raise OptionError("motion='closed-form' is for open chains; a closed chain's "
+                              "motion is integrated (motion='integrate')")
         self.motion = motion
         self.solver = {**SOLVER, **(solver or {})}
         self.random_variables = problem.random_variable_names
         self.distributions = problem.distributions
-        self.quantities = problem.coordinate_names
+        self.quantities = problem.driven_names + problem.dependent_names + problem.output_names
         self.times = problem.control.time
 
     def batch_size(self) -> int:
@@ -92,16 +108,31 @@ class ComputedTorqueLoop(Model):
                  "motion": self.motion or "integrate"}
         extra["solver"] = {k: v for k, v in self.solver.items()
                            if isinstance(v, (str, int, float, bool))}
+        if self.closed:
+            # Only the actuators have driving forces.
+            extra["omitted"] = {"force": list(self.quantities[len(self.problem.driven_names):])}
         return extra
 
     def prepare(self) -> None:
         self.problem.dynamics_model.prepare()
         self.problem.parameter_values()  # the first evaluation generates the kernel
+        if self.closed:
+            self.desired_chain.prepare()
+            # The nominal chain along the desired motion: the reference of the errors of
+            # the dependent coordinates and outputs (and the nominal controller's model).
+            loop = ClosedLoopSystem(self.problem, self.problem.nominal_parameters)
+            _ = loop.desired_dependent(self.times)
+
+    @cached_property
+    def desired_chain(self) -> KinematicChain:
+        """A closed chain's kinematics along the desired motion of its actuators (the
+        problem read as a kinematic one: its statuses screen the samples)."""
+        return KinematicChain(self.problem)
 
     def screen(self, x) -> Solution:
         self._check_tails()
-        parameters = self.problem.parameter_values(np.asarray(x, dtype=float).T)
-        return Solution(None, self._status(parameters))
+        x = np.asarray(x, dtype=float)
+        return Solution(None, self._status(self.problem.parameter_values(x.T), x))
 
     def _check_tails(self) -> None:
         """Refuse an unbounded random variable that makes a robot's inertial unphysical
@@ -134,12 +165,41 @@ class ComputedTorqueLoop(Model):
                         "(uniform, beta) or a smaller spread")
         self._tails_checked = True
 
-    def _status(self, parameters) -> np.ndarray:
+    def _status(self, parameters, x) -> np.ndarray:
         """``(n_t, B)`` statuses: NON_PHYSICAL where M(q_d; s) is not positive definite, or
-        where the plant is unphysical otherwise (a robot link's inertia: at every time)."""
+        where the plant is unphysical otherwise (a robot link's inertia: at every time);
+        a closed chain's kinematic status along the desired motion where it is not OK."""
+        if self.closed:
+            return self._closed_status(parameters, x)
         ok = mass_positive_definite(self.problem, parameters)
         ok &= self.problem.dynamics_model.admissible(parameters)[None, :]
         return np.where(ok, Status.OK, Status.NON_PHYSICAL).astype(np.int8)
+
+    def _closed_status(self, parameters, x) -> np.ndarray:
+        """The closed chain along the desired motion, per sample: assembled (the kinematic
+        solver's status), and its reduced mass matrix positive definite there."""
+        solution = self.desired_chain.screen(x)
+        status = np.array(solution.status, dtype=np.int8)
+        q = np.transpose(solution.state["q"], (2, 1, 0))                     # (B, n_t, n)
+        assembled = np.all(np.isfinite(q), axis=(1, 2)) & np.all(status == Status.OK, axis=0)
+        if np.any(assembled):
+            reduced = ReducedDynamics(self.problem)
+            q = q[assembled]
+            v, u = q[..., reduced.v_index], q[..., reduced.u_index]
+            mass = reduced.reduce(v, np.zeros_like(v), u, parameters[assembled][:, None, :])[0]
+            with np.errstate(all="ignore"):
+                eig = np.linalg.eigvalsh(np.where(np.isfinite(mass), mass, 0.0))
+            good = (eig.min(axis=-1) > 0.0).T                                 # (n_t, B_a)
+            part = status[:, assembled]
+            part[~good] = Status.NON_PHYSICAL
+            status[:, assembled] = part
+        # A sample that fails somewhere on the motion is not integrated at all: it fails at
+        # every time, with the status of its first failure.
+        bad = ~np.all(status == Status.OK, axis=0)
+        if np.any(bad):
+            first = np.argmax(status != Status.OK, axis=0)
+            status[:, bad] = status[first[bad], np.flatnonzero(bad)]
+        return status
 
     def describe(self, x) -> list:
         lines = super().describe(x)
@@ -151,7 +211,7 @@ class ComputedTorqueLoop(Model):
         problem = self.problem
         x = np.asarray(x, dtype=float)
         parameters = problem.parameter_values(x.T)
-        status = self._status(parameters)
+        status = self._status(parameters, x)
         good = np.all(status == Status.OK, axis=0)
         shape = (len(self.quantities), self.n_times, x.shape[1])
         values = {level: np.full(shape, np.nan) for level in self.levels}
@@ -172,7 +232,7 @@ class ComputedTorqueLoop(Model):
     def galerkin_coefficients(self, method, setup, screened):
         problem = self.problem
         motion = self.motion or ("closed-form" if self.controller_model == "plant"
-                                 else "integrate")
+                                 and not self.closed else "integrate")
         if motion == "closed-form":
             exact = plant_motion(problem)
             coefficients = {level: _deterministic(exact[key], setup.basis.n_terms)

@@ -37,6 +37,11 @@ It is one ODE of n_terms·len(y) unknowns, integrated with the same
 ``solve_ivp`` settings as the deterministic loop (:data:`~mbuq.dynamics.closed_loop.SOLVER`).
 The forces f = M(q; s̄)(q̈_d - w) + N(q, q̇; s̄) are evaluated at the nodes
 from the state and projected the same way.
+
+A closed chain's state system is the same with its reduced dynamics; its state carries
+the dependent coordinates only to keep Newton on its branch, so every level (the
+actuated coordinates included, for one rule) is evaluated at the nodes from the state
+and projected.
 """
 
 from __future__ import annotations
@@ -44,7 +49,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from ..dynamics.closed_loop import ClosedLoopSystem
+from ..dynamics.closed_loop import ClosedLoopMotion, ClosedLoopSystem
 from ..errors import ConvergenceError
 from ..pce import Basis, PolynomialChaos
 
@@ -123,11 +128,19 @@ def galerkin_states(problem, setup, controller, settings: dict) -> tuple:
     # Forces: a smooth function of the random state, projected at the same nodes.
     at_nodes = np.tensordot(design, states, axes=(1, 0))                  # (K, n_t, ns)
     ctrl = plant[:, None, :] if controller is None else controller
-    forces = loop.outputs(times, at_nodes, ctrl)["force"]
+    outputs = loop.outputs(times, at_nodes, ctrl)
+    info = {"nfev": int(sol.nfev), "unknowns": n_terms * n_state}
+    if loop.reduced is not None:
+        motion = ClosedLoopMotion(times, outputs["q"], outputs["qd"], outputs["error"],
+                                  outputs["error_rate"], outputs["integral"], outputs["force"],
+                                  dependent=outputs["dependent"])
+        return {level: np.tensordot(projector, values, axes=(1, 0))
+                for level, values in motion.levels().items()}, info
+    forces = outputs["force"]
     coefficients = {
         "position": states[..., :n],
         "velocity": states[..., n: 2 * n],
         "error": error,
         "force": np.tensordot(projector, forces, axes=(1, 0)),
     }
-    return coefficients, {"nfev": int(sol.nfev), "unknowns": n_terms * n_state}
+    return coefficients, info
