@@ -183,6 +183,14 @@ def fourbar_problem():
     return mbuq.load(EXAMPLES / "fourbar_torque.toml")
 
 
+@pytest.fixture(scope="module")
+def fourbar_coarse():
+    """The example on a coarser time grid (21 steps), for the propagations' moments."""
+    text = (EXAMPLES / "fourbar_torque.toml").read_text()
+    assert "steps = 101" in text
+    return mbuq.loads(text.replace("steps = 101", "steps = 21"), source="fourbar_torque.toml")
+
+
 def test_fourbar_reference_is_self_consistent():
     """The hand reference itself: kinematics vs finite differences of its closed form, the
     branch of the example's guesses, power balance vs Newton-Euler."""
@@ -516,63 +524,80 @@ def test_slider_crank_prismatic_actuator():
 # --------------------------------------------------------------------------- moments
 
 
-def gauss_legendre_moments(t, n=12):
-    """Mean and std of the four-bar torque, tensor Gauss-Legendre over (L1, m2, m3), and the
-    first-order Sobol index of each variable."""
+def gauss_legendre_moments(t, n=12, quantity="tau"):
+    """Mean, std and first-order Sobol indices (by variable) of a four-bar quantity over the
+    motion: tensor Gauss-Legendre with n nodes in each of (L1, m2, m3). ``quantity``:
+    "tau" (the torque by the power balance), "loop_x" or "loop_y" (F_C, Newton-Euler)."""
     nodes, weights = np.polynomial.legendre.leggauss(n)
     axes = [(lo + hi) / 2 + (hi - lo) / 2 * nodes for lo, hi in (L1_RANGE, M2_RANGE, M3_RANGE)]
     grid = np.array(np.meshgrid(*axes, indexing="ij")).reshape(3, -1)
     w = (np.multiply.outer(np.multiply.outer(weights, weights), weights) / 8).ravel()
-    tau = fourbar(*grid, t, newton_euler=False)["tau_power"]  # (n_t, n^3)
-    mean = tau @ w
-    var = (tau - mean[:, None]) ** 2 @ w
-    cube = (tau * w).reshape(-1, n, n, n)
-    sobol = []
-    for axis in range(3):
+    if quantity == "tau":
+        values = fourbar(*grid, t, newton_euler=False)["tau_power"]  # (n_t, n^3)
+    else:
+        values = fourbar(*grid, t)["F_C"][..., ["loop_x", "loop_y"].index(quantity)]
+    mean = values @ w
+    var = (values - mean[:, None]) ** 2 @ w
+    cube = (values * w).reshape(-1, n, n, n)
+    sobol = {}
+    for axis, name in enumerate(("L1", "m2", "m3")):
         others = tuple(a + 1 for a in range(3) if a != axis)
-        conditional = cube.sum(axis=others) / weights * 2  # E[tau | variable = node]
-        sobol.append(((conditional - mean[:, None]) ** 2 @ (weights / 2)) / var)
+        conditional = cube.sum(axis=others) / weights * 2  # E[value | variable = node]
+        sobol[name] = ((conditional - mean[:, None]) ** 2 @ (weights / 2)) / var
     return mean, np.sqrt(var), sobol
 
 
 def test_quadrature_reference_has_converged():
     t = np.linspace(0.0, 1.0, 11)
-    mean, std, sobol = gauss_legendre_moments(t, 12)
-    mean2, std2, sobol2 = gauss_legendre_moments(t, 16)
-    np.testing.assert_allclose(mean, mean2, rtol=1e-12)
-    np.testing.assert_allclose(std, std2, rtol=1e-10)
-    np.testing.assert_allclose(sum(sobol), sum(sobol2), rtol=1e-10)
-    assert np.all(sum(sobol) <= 1 + 1e-12)
+    for quantity in ("tau", "loop_x"):
+        mean, std, sobol = gauss_legendre_moments(t, 12, quantity)
+        mean2, std2, sobol2 = gauss_legendre_moments(t, 16, quantity)
+        np.testing.assert_allclose(mean, mean2, rtol=1e-12)
+        np.testing.assert_allclose(std, std2, rtol=1e-10)
+        for name in sobol:
+            np.testing.assert_allclose(sobol[name], sobol2[name], rtol=1e-10, atol=1e-14)
+        assert np.all(sum(sobol.values()) <= 1 + 1e-12)
 
 
-def test_galerkin_moments_of_the_torque(fourbar_problem):
-    result = mbuq.propagate(fourbar_problem, "galerkin", order=4)
-    mean, std, sobol = gauss_legendre_moments(result.time)
-    torque = result["force"]["theta1"]
-    close(torque.mean, mean, rtol=1e-6)
-    np.testing.assert_allclose(torque.std, std, rtol=1e-6)
-    for name, index in zip(("L1", "m2", "m3"), sobol):
-        np.testing.assert_allclose(torque.sobol_first[name], index, atol=1e-6)
+#: Tolerances on (mean, relative to its largest magnitude; std, relative; Sobol, absolute).
+#: An order-4 projection of the torque is exact to 6.5e-10 in std (the quadrature says);
+#: regression fits random points, so it is looser.
+PCE_TOLERANCES = {"galerkin": (1e-9, 1e-7, 1e-7), "projected-newton": (1e-9, 1e-7, 1e-7),
+                  "nisp": (1e-9, 1e-7, 1e-7), "regression": (1e-6, 1e-4, 1e-4)}
 
 
-def test_monte_carlo_moments_of_the_torque(fourbar_problem):
-    result = mbuq.propagate(fourbar_problem, "monte-carlo", samples=20_000, seed=2024)
+@pytest.mark.parametrize("method", sorted(PCE_TOLERANCES))
+def test_pce_moments_of_the_torque_and_reactions(fourbar_coarse, method):
+    """Every PCE method at order 4 against tensor Gauss-Legendre quadrature (12^3 nodes) of
+    the hand reference: the torque at every time, the reactions at every 4th time."""
+    seed = {"seed": 7} if method == "regression" else {}
+    result = mbuq.propagate(fourbar_coarse, method, order=4, **seed)
+    assert result.time.shape == (21,)
+    rtol_mean, rtol_std, atol_sobol = PCE_TOLERANCES[method]
+    for level, name, every in (("force", "theta1", 1), ("reaction", "loop_x", 4),
+                               ("reaction", "loop_y", 4)):
+        got = result[level][name]
+        times = result.time[::every]
+        mean, std, sobol = gauss_legendre_moments(times, 12, "tau" if level == "force" else name)
+        close(got.mean[::every], mean, rtol=rtol_mean)
+        np.testing.assert_allclose(got.std[::every], std, rtol=rtol_std)
+        for variable, index in sobol.items():
+            np.testing.assert_allclose(got.sobol_first[variable][::every], index,
+                                       atol=atol_sobol)
+
+
+@pytest.mark.parametrize("samples", [5000, pytest.param(20_000, marks=pytest.mark.slow)])
+def test_monte_carlo_moments_of_the_torque(fourbar_coarse, samples):
+    """Within 4 standard errors at every time (the torque) and every 4th (a reaction)."""
+    result = mbuq.propagate(fourbar_coarse, "monte-carlo", samples=samples, seed=2024)
     mean, std, _ = gauss_legendre_moments(result.time)
     torque = result["force"]["theta1"]
     assert np.all(np.abs(torque.mean - mean) <= 4 * torque.stderr_mean)
     assert np.all(np.abs(torque.std - std) <= 4 * torque.stderr_std)
-
-
-@pytest.mark.slow
-@pytest.mark.parametrize("method", ["projected-newton", "nisp", "regression"])
-def test_other_pce_methods_moments_of_the_torque(fourbar_problem, method):
-    seed = {"seed": 7} if method == "regression" else {}
-    result = mbuq.propagate(fourbar_problem, method, order=4, **seed)
-    mean, std, _ = gauss_legendre_moments(result.time)
-    torque = result["force"]["theta1"]
-    rtol = 1e-4 if method == "regression" else 1e-6
-    close(torque.mean, mean, rtol=rtol)
-    np.testing.assert_allclose(torque.std, std, rtol=rtol)
+    reaction = result["reaction"]["loop_y"]
+    mean, std, _ = gauss_legendre_moments(result.time[::4], 12, "loop_y")
+    assert np.all(np.abs(reaction.mean[::4] - mean) <= 4 * reaction.stderr_mean[::4])
+    assert np.all(np.abs(reaction.std[::4] - std) <= 4 * reaction.stderr_std[::4])
 
 
 # --------------------------------------------------------------------------- open chain

@@ -35,6 +35,7 @@ from .report.summary import (
     describe_closed_loop,
     describe_control,
     describe_derivation,
+    describe_dynamics,
     describe_frames,
     describe_problem,
     describe_robot,
@@ -106,8 +107,18 @@ def _cmd_check(args) -> int:
     if problem.kind == "robot":
         return _check_robot(problem, args)
     result = solve_samples(problem)
+    dynamics = _nominal_dynamics(problem) if problem.has_dynamics else None
     if args.json:
-        print(json.dumps(result.to_dict(), indent=1))
+        out = result.to_dict()
+        if dynamics is not None:
+            model, solution = dynamics
+            names = model.quantities
+            for level, shown in (("force", model.quantity_set.forces),
+                                 ("reaction", model.quantity_set.reactions)):
+                if shown:
+                    out[level] = {n: solution.values[level][names.index(n), :, 0].tolist()
+                                  for n in shown}
+        print(json.dumps(out, indent=1))
     else:
         print(describe_problem(problem))
         print()
@@ -120,6 +131,9 @@ def _cmd_check(args) -> int:
                   f"(at most {int(result.iterations.max())} Newton-Raphson iterations); "
                   "final point:")
             print(describe_solution(result, result.time.size - 1))
+        if dynamics is not None:
+            print()
+            print(describe_dynamics(*dynamics))
     if not result.all_ok:
         bad = np.flatnonzero(~np.atleast_1d(result.ok))
         reason = Status(int(np.atleast_1d(result.status)[bad[0]])).reason
@@ -130,6 +144,13 @@ def _cmd_check(args) -> int:
               f"({result.failures}); nominal parameters: {values}", file=sys.stderr)
         return EXIT_FAILED
     return EXIT_OK
+
+
+def _nominal_dynamics(problem):
+    """The kinematic model and its nominal solve (forces and reactions)."""
+    model = model_for(problem)
+    model.prepare()
+    return model, model.solve(problem.nominal_random[:, None])
 
 
 def _check_robot(problem, args) -> int:
@@ -158,10 +179,14 @@ def _check_control(problem, args) -> int:
     loop = simulate(problem, problem.nominal_parameters)
     finite = all(np.all(np.isfinite(a)) for a in (loop.q, loop.qd, loop.force))
     if args.json:
-        print(json.dumps({"time": loop.time.tolist(), "q": loop.q[0].tolist(),
-                          "qd": loop.qd[0].tolist(), "error": loop.error[0].tolist(),
-                          "force": loop.force[0].tolist(),
-                          "coordinates": list(problem.coordinate_names)}, indent=1))
+        out = {"time": loop.time.tolist(), "q": loop.q[0].tolist(),
+               "qd": loop.qd[0].tolist(), "error": loop.error[0].tolist(),
+               "force": loop.force[0].tolist(), "coordinates": list(problem.driven_names)}
+        if loop.dependent is not None:
+            out["dependent"] = {"names": list(problem.dependent_names),
+                                "outputs": list(problem.output_names),
+                                **{k: v[0].tolist() for k, v in loop.dependent.items()}}
+        print(json.dumps(out, indent=1))
     else:
         print(describe_problem(problem))
         print()

@@ -47,10 +47,11 @@ def describe_problem(problem) -> str:
         lines.append("  (none: the problem is deterministic)")
     lines.append("")
     lines.append(f"Coordinates ({len(problem.coordinates)}):")
+    actuated = problem.driven_names
     for c in problem.coordinates:
-        if problem.is_control:
+        if problem.is_control and c.driven:
             lines.append(f"  {c.name}: actuated, desired q_d(t) = "
-                         f"{_value(problem.dynamics.trajectory[problem.coordinates.index(c)])}")
+                         f"{_value(problem.dynamics.trajectory[actuated.index(c.name)])}")
         elif c.driven:
             lines.append(f"  {c.name}: driven, value = {_value(c.value)}, velocity = "
                          f"{_value(c.velocity)}, acceleration = {_value(c.acceleration)}")
@@ -64,10 +65,20 @@ def describe_problem(problem) -> str:
         lines.append("")
         lines.append(f"Outputs ({len(problem.outputs)}):")
         lines.extend(f"  {e.name} = {e.text}" for e in problem.outputs)
+    if problem.dynamics is not None and problem.dynamics.bodies:
+        lines.append("")
+        lines += _body_lines(problem)
     lines.append("")
-    if problem.is_control:
+    if problem.is_control and not problem.constraints:
         lines.append(f"Degrees of freedom: {len(problem.coordinates)}, all actuated "
                      "(computed torque control)")
+        return "\n".join(lines + _analysis_lines(problem))
+    if problem.is_control:
+        lines.append(f"Degrees of freedom: {len(problem.coordinates)} coordinates - "
+                     f"{len(problem.constraints)} constraints = {problem.dof} (closed chain; "
+                     f"actuated: {', '.join(actuated)}; dependent: "
+                     f"{', '.join(problem.dependent_names)}; computed torque control on "
+                     "the reduced dynamics)")
         return "\n".join(lines + _analysis_lines(problem))
     chain = "open chain" if problem.is_open_chain else "closed chain"
     independent = len(problem.constraints) - problem.redundant
@@ -84,6 +95,43 @@ def describe_problem(problem) -> str:
         m = problem.motion
         lines.append(f"Motion: t from {_num(m.start)} s to {_num(m.stop)} s, {m.steps} points")
     return "\n".join(lines + _analysis_lines(problem))
+
+
+def _body_lines(problem) -> list:
+    """The bodies of ``[bodies]`` and the gravity their potential energy uses."""
+    bodies = problem.dynamics.bodies
+    lines = [f"Bodies ({len(bodies)}), {'spatial' if bodies[0].spatial else 'planar'}:"]
+    for body in bodies:
+        com = ", ".join(_expr(c) for c in body.com)
+        turn = ("rotation R" if body.spatial else f"angle {_expr(body.orientation)}")
+        inertia = ("a 3x3 matrix" if body.spatial else _expr(body.inertia))
+        lines.append(f"  {body.name}: mass {_expr(body.mass)} kg, com [{com}] m, {turn}, "
+                     f"inertia {inertia} kg m²")
+    if not problem.is_control:
+        lines.append("  reports the driving force of every driven coordinate (level force)"
+                     + (" and the constraint reactions (level reaction)"
+                        if problem.constraints else ""))
+    return lines
+
+
+def describe_dynamics(model, solution) -> str:
+    """The nominal driving forces and constraint reactions of a kinematic problem with
+    dynamics, at the first and last time points (``model`` a KinematicChain)."""
+    lines = ["Nominal inverse dynamics (forces N or N m, conjugate to each driven "
+             "coordinate; reactions per constraint):", f"  {'name':<24} {'t':>8} {'value':>16}"]
+    times = np.zeros(1) if model.times is None else model.times
+    names = model.quantities
+    for j in sorted({0, times.size - 1}):
+        for level in ("force", "reaction"):
+            if level not in model.levels:
+                continue
+            shown = model.quantity_set.forces if level == "force" else \
+                model.quantity_set.reactions
+            for name in shown:
+                value = solution.values[level][names.index(name), j, 0]
+                lines.append(f"  {level + ' ' + name:<24} {_num(times[j]):>8} "
+                             f"{_num(value):>16}")
+    return "\n".join(lines)
 
 
 def _analysis_lines(problem) -> list:
@@ -204,6 +252,10 @@ def describe_control(problem) -> str:
         lines += _matrix("M", model.mass_matrix, names, names)
         lines.append("  N:")
         lines += [f"    [{r}] = {_expr(model.bias_vector[i])}" for i, r in enumerate(names)]
+        if problem.constraints:
+            lines.append("  reduced to the actuated coordinates by coordinate partitioning: "
+                         "M_r = R^T M R, N_r = R^T (M c + N), q' = R v', R = [-Phi_u^-1 "
+                         "Phi_v; I]")
     lines.append("")
     lines.append(f"Controller: {control.law}, f = M(q)(q_d'' - w) + N(q, q'), "
                  "w = -Kd e' - Kp e" + (" - Ki int(e)" if control.integral else "")
@@ -223,9 +275,14 @@ def describe_closed_loop(problem, loop) -> str:
     lines = ["Nominal closed loop (SI units: rad or m, per s; forces N or N m):",
              f"  {'name':<12} {'t':>8} {'position':>16} {'velocity':>16} {'error':>16} "
              f"{'force':>16}"]
+    levels = loop.levels()
+    names = problem.driven_names + problem.dependent_names + problem.output_names
     for j in (0, loop.time.size - 1):
-        for i, name in enumerate(problem.coordinate_names):
-            lines.append(f"  {name:<12} {_num(loop.time[j]):>8} {_num(loop.q[0, j, i]):>16} "
-                         f"{_num(loop.qd[0, j, i]):>16} {_num(loop.error[0, j, i]):>16} "
-                         f"{_num(loop.force[0, j, i]):>16}")
+        for i, name in enumerate(names):
+            force = levels["force"][0, j, i]
+            lines.append(f"  {name:<12} {_num(loop.time[j]):>8} "
+                         f"{_num(levels['position'][0, j, i]):>16} "
+                         f"{_num(levels['velocity'][0, j, i]):>16} "
+                         f"{_num(levels['error'][0, j, i]):>16} "
+                         f"{'-' if np.isnan(force) else _num(force):>16}")
     return "\n".join(lines)
