@@ -246,18 +246,22 @@ def check_mass_matrix(loader, problem: Problem) -> None:
         raise loader.err(key, value,
                          f"the mass matrix ∂²T/∂q̇² depends on {[str(v) for v in velocity]}; "
                          "the kinetic energy must be quadratic in the velocities")
-    if problem.constraints or problem.control is None:
-        return
     key = ("robot.urdf" if problem.robot is not None
            else "bodies" if problem.dynamics.bodies else "dynamics.kinetic")
     nominal = problem.nominal_parameters
     found = model.violations(nominal[None, :])[0]
-    for where, wrong in ((key, model.fixed_violations()),
-                         ("robot.uncertain", [w for w in found if not w.startswith("payload")]),
-                         ("robot.payload.mass", [w for w in found if w.startswith("payload")])):
+    if problem.robot is None:
+        checks = ((key, found),)
+    else:
+        checks = ((key, model.fixed_violations()),
+                  ("robot.uncertain", [w for w in found if not w.startswith("payload")]),
+                  ("robot.payload.mass", [w for w in found if w.startswith("payload")]))
+    for where, wrong in checks:
         if wrong:
             raise loader.err(where, None, f"unphysical at the nominal parameters: "
                                           f"{'; '.join(wrong)}")
+    if problem.constraints or problem.control is None:
+        return
     times = problem.control.time
     q_d = model.desired(times)[:, 0]
     mass = model.mass.numpy(q_d, nominal)

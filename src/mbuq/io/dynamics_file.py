@@ -158,14 +158,19 @@ def bodies(loader) -> tuple:
             return expression(loader, k, value, ("coordinates", "parameters"), False,
                               f"the body {key}")
 
-        mass = geometric(f"{key}.mass", spec["mass"])
+        def inertial(k, value, key=key):
+            # A body's mass and inertia are its own, whatever the configuration.
+            return expression(loader, k, value, ("parameters",), False,
+                              f"the mass and inertia of {key}")
+
+        mass = inertial(f"{key}.mass", spec["mass"])
         com = tuple(geometric(f"{key}.com[{i}]", c) for i, c in enumerate(com_raw))
         if spatial:
             orientation = _rotation(loader, f"{key}.rotation", spec["rotation"], geometric)
-            inertia = _inertia_matrix(loader, f"{key}.inertia", spec["inertia"], geometric)
+            inertia = _inertia_matrix(loader, f"{key}.inertia", spec["inertia"], inertial)
         else:
             orientation = geometric(f"{key}.angle", spec["angle"])
-            inertia = geometric(f"{key}.inertia", spec["inertia"])
+            inertia = inertial(f"{key}.inertia", spec["inertia"])
         out.append(Body(name, mass, com, orientation, inertia))
     return tuple(out)
 

@@ -18,11 +18,12 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numpy as np
 import sympy
 
 from .expressions import differentiate
 
-__all__ = ["Body", "body_energies", "axis_rotation"]
+__all__ = ["Body", "body_energies", "axis_rotation", "inertial_matrix", "inertial_violations"]
 
 
 @dataclass(frozen=True)
@@ -33,14 +34,14 @@ class Body:
     ----------
     name : str
     mass : sympy.Expr
-        m (kg).
+        m (kg), an expression of parameters.
     com : tuple of sympy.Expr
         The centre of mass, 2 (planar) or 3 (spatial) expressions (m).
     orientation : sympy.Expr or sympy.Matrix
         The angle θ (rad) of a planar body, the 3×3 rotation matrix R of a spatial one.
     inertia : sympy.Expr or sympy.Matrix
         About the centre of mass (kg m²): a scalar (planar), a 3×3 matrix in the body
-        frame (spatial).
+        frame (spatial); expressions of parameters.
     """
 
     name: str
@@ -103,3 +104,74 @@ def body_energies(bodies, gravity, q, qd) -> tuple:
         kinetic += sympy.Rational(1, 2) * (body.mass * translation + rotational)
         potential -= body.mass * sympy.Add(*[g * c for g, c in zip(gravity, body.com)])
     return kinetic, potential
+
+
+#: Relative tolerance of the inertia checks (rounding of moments that are exactly on the
+#: boundary, e.g. a thin rod's zero moment about its axis).
+INERTIA_TOL = 1e-12
+
+
+def inertial_violations(bodies, values: np.ndarray) -> list:
+    """What is unphysical in the bodies' masses and inertias, per parameter set.
+
+    Parameters
+    ----------
+    bodies : sequence of Body
+    values : ndarray, shape (B, n_values)
+        :func:`inertial_matrix` evaluated at B parameter sets.
+
+    Returns
+    -------
+    list of list of str
+        Per parameter set: a negative mass, a negative inertia (planar), an inertia matrix
+        that is not positive semidefinite or whose principal moments break a triangle
+        inequality I_i <= I_j + I_k (spatial); empty when physical. A massless body is
+        fine.
+    """
+    values = np.atleast_2d(values)
+    out = [[] for _ in range(values.shape[0])]
+    column = 0
+    for body in bodies:
+        mass = values[:, column]
+        if body.spatial:
+            upper = values[:, column + 1: column + 7]
+            inertia = np.empty((values.shape[0], 3, 3))
+            for entry, (i, j) in zip(upper.T, _UPPER):
+                inertia[:, i, j] = inertia[:, j, i] = entry
+            finite = np.all(np.isfinite(upper), axis=1)
+            moments = np.full((values.shape[0], 3), np.nan)
+            moments[finite] = np.linalg.eigvalsh(inertia[finite])
+            column += 7
+        else:
+            moments = values[:, column + 1: column + 2]
+            column += 2
+        scale = INERTIA_TOL * np.maximum(np.nanmax(np.abs(moments), axis=1), 1e-300)
+        for row in range(values.shape[0]):
+            m, moment = mass[row], moments[row]
+            if not m >= 0:
+                out[row].append(f"body {body.name}: mass {m:.6g} kg is negative")
+            elif not np.all(moment >= -scale[row]):
+                shown = ", ".join(f"{v:.6g}" for v in moment)
+                out[row].append(f"body {body.name}: inertia is not positive semidefinite "
+                                f"(principal moments {shown} kg m²)")
+            elif body.spatial and not np.all(2 * moment.max() <= moment.sum() + scale[row]):
+                shown = ", ".join(f"{v:.6g}" for v in moment)
+                out[row].append(f"body {body.name}: principal moments {shown} kg m² break "
+                                "the triangle inequality I_i <= I_j + I_k")
+    return out
+
+
+_UPPER = ((0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2))
+
+
+def inertial_matrix(bodies) -> sympy.Matrix:
+    """The bodies' masses and inertias as one column (mass, then the planar inertia or the
+    six upper-triangle entries of the spatial one, per body)."""
+    entries = []
+    for body in bodies:
+        entries.append(body.mass)
+        if body.spatial:
+            entries += [sympy.Matrix(body.inertia)[i, j] for i, j in _UPPER]
+        else:
+            entries.append(body.inertia)
+    return sympy.Matrix(entries)

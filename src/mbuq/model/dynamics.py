@@ -39,6 +39,7 @@ from functools import cached_property
 import numpy as np
 import sympy
 
+from .bodies import inertial_matrix, inertial_violations
 from .expressions import differentiate, jacobian
 from .kernels import Kernel
 
@@ -195,6 +196,7 @@ class DynamicsModel:
     def __init__(self, problem):
         dyn = problem.dynamics
         sym = problem.symbols
+        self.problem = problem
         self.q = [sym[c.name] for c in problem.coordinates]
         self.qd = list(dyn.velocities)
         self.s = [sym[p.name] for p in problem.parameters]
@@ -230,10 +232,18 @@ class DynamicsModel:
         times = np.asarray(times, dtype=float)
         return self.trajectory.numpy(times)
 
+    @cached_property
+    def inertials(self) -> Kernel:
+        """The ``[bodies]``' masses and inertias (:func:`~mbuq.model.bodies.inertial_matrix`),
+        kernel group ``(s,)``."""
+        bodies = self.problem.dynamics.bodies
+        return Kernel("inertials", inertial_matrix(bodies), [("s", self.s)], vector=True)
+
     def admissible(self, parameters: np.ndarray) -> np.ndarray:
         """Whether each parameter set (rows of ``parameters``) describes a physical
-        plant beyond its mass matrix; energies carry no more: always, ``(B,)``."""
-        return np.ones(np.atleast_2d(parameters).shape[0], dtype=bool)
+        plant beyond its mass matrix: the bodies' masses and inertias (energies carry no
+        more: always), ``(B,)``."""
+        return np.array([not why for why in self.violations(parameters)], dtype=bool)
 
     def mass_certainly_positive_definite(self, parameters: np.ndarray) -> np.ndarray:
         """Whether M is known positive definite at every q without evaluating it, per
@@ -241,8 +251,14 @@ class DynamicsModel:
         return np.zeros(np.atleast_2d(parameters).shape[0], dtype=bool)
 
     def violations(self, parameters: np.ndarray) -> list:
-        """What is unphysical in each parameter set beyond the mass matrix: nothing."""
-        return [[] for _ in range(np.atleast_2d(parameters).shape[0])]
+        """What is unphysical in each parameter set beyond the mass matrix: a body's
+        negative mass or inertia (:func:`~mbuq.model.bodies.inertial_violations`; nothing
+        for energies)."""
+        parameters = np.atleast_2d(np.asarray(parameters, dtype=float))
+        bodies = self.problem.dynamics.bodies
+        if not bodies:
+            return [[] for _ in range(parameters.shape[0])]
+        return inertial_violations(bodies, self.inertials.numpy(parameters))
 
     def fixed_violations(self) -> list:
         """What is unphysical whatever the parameters: nothing an energy can say."""

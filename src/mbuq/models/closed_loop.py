@@ -38,16 +38,14 @@ from ..dynamics import inverse_dynamics, mass_positive_definite, plant_motion, s
 from ..dynamics.closed_loop import SOLVER, ClosedLoopSystem
 from ..dynamics.reduced import ReducedDynamics
 from ..engine.model import Model, Solution, register_model
-from ..errors import NonPhysicalParameterError, OptionError
+from ..errors import OptionError
 from ..status import Status
 from .closed_loop_galerkin import galerkin_states, plant_forces_pc
+from .inertials import TAIL_PROBABILITY, check_tails
 from .kinematic_chain import KinematicChain
 
 __all__ = ["ComputedTorqueLoop", "CONTROL_LEVELS", "TAIL_PROBABILITY"]
 
-#: Probability of each tail of an unbounded random variable that PCE methods check for
-#: unphysical inertials (a normal mass): at most 1e-6 of the measure may be unphysical.
-TAIL_PROBABILITY = 1e-6
 #: The levels of a control result, in order.
 CONTROL_LEVELS = ("position", "velocity", "error", "force")
 
@@ -135,35 +133,10 @@ class ComputedTorqueLoop(Model):
         return Solution(None, self._status(self.problem.parameter_values(x.T), x))
 
     def _check_tails(self) -> None:
-        """Refuse an unbounded random variable that makes a robot's inertial unphysical
-        with a probability above :data:`TAIL_PROBABILITY` (a normal mass of large std).
-
-        The PCE methods screen their nodes and probes, which reach farther into a normal
-        tail as the order grows: without this, a run at order 1 would accept what one at
-        order 3 refuses. One variable at a time, the others at their means.
-        """
-        if getattr(self, "_tails_checked", False):
-            return
-        problem = self.problem
-        means = problem.nominal_random
-        for j, d in enumerate(self.distributions):
-            low, high = d.support
-            ends = [p for p, end in ((TAIL_PROBABILITY, low), (1 - TAIL_PROBABILITY, high))
-                    if not np.isfinite(end)]
-            if not ends:
-                continue
-            x = np.repeat(means[:, None], len(ends), axis=1)
-            x[j] = [float(d.ppf(p)) for p in ends]
-            parameters = problem.parameter_values(x.T)
-            for column, why in enumerate(problem.dynamics_model.violations(parameters)):
-                if why:
-                    raise NonPhysicalParameterError(
-                        f"problem {problem.name!r}: {self.random_variables[j]} "
-                        f"~ {d!r} reaches unphysical values with a probability above "
-                        f"{TAIL_PROBABILITY:g}: at {self.random_variables[j]}="
-                        f"{x[j, column]:.6g}, {'; '.join(why)}; use a bounded distribution "
-                        "(uniform, beta) or a smaller spread")
-        self._tails_checked = True
+        """:func:`~mbuq.models.inertials.check_tails`, once."""
+        if not getattr(self, "_tails_checked", False):
+            check_tails(self.problem)
+            self._tails_checked = True
 
     def _status(self, parameters, x) -> np.ndarray:
         """``(n_t, B)`` statuses: NON_PHYSICAL where M(q_d; s) is not positive definite, or

@@ -31,6 +31,8 @@ from ..kinematics.batch import BatchSolver
 from ..kinematics.memory import keep_heap_pad
 from ..kinematics.solver import motion_grid
 from ..model.quantities import QuantitySet
+from ..status import Status
+from .inertials import check_tails
 from .kinematic_galerkin import galerkin_coefficients
 
 __all__ = ["KinematicChain", "KINEMATIC_LEVELS"]
@@ -156,7 +158,25 @@ class KinematicChain(Model):
         if self.problem.has_dynamics:
             force, reaction = constrained_inverse_dynamics(self.problem, q, qd, qdd, columns)
             values = self.quantity_set.complete(values, force, reaction)
+            # A body's negative mass or inertia describes no mechanism.
+            physical = self.problem.dynamics_model.admissible(
+                self.problem.parameter_values(x.T))
+            status = np.where(physical[None, :], status, Status.NON_PHYSICAL).astype(np.int8)
         return Solution(values, status, {"q": q})
+
+    def screen(self, x) -> Solution:
+        if self.problem.has_dynamics and not getattr(self, "_tails_checked", False):
+            check_tails(self.problem)
+            self._tails_checked = True
+        return self.solve(x)
+
+    def describe(self, x) -> list:
+        lines = super().describe(x)
+        if not self.problem.has_dynamics:
+            return lines
+        parameters = self.problem.parameter_values(np.asarray(x, dtype=float).T)
+        return [line + why for line, why in
+                zip(lines, self.problem.dynamics_model.violations(parameters))]
 
     def compiled_kernel(self):
         if not compiled.available():

@@ -1,0 +1,447 @@
+"""Computed torque control of a closed chain: the five-bar parallel robot of
+examples/fivebar_ctc.toml (cranks theta1, theta4 actuated; distal links theta2, theta3
+dependent; the tool point as outputs), on a short motion.
+
+Reference, written here and independent of mbuq (no coordinate partitioning, no Newton, no
+Lagrange's equations): the tool point P in closed form (the intersection of the circles of
+radius b1 about the left elbow A and b2 about the right elbow B, on the elbow-up side); its
+velocity and acceleration from the distance constraints |P - A| = b1, |P - B| = b2
+differentiated once and twice (2x2 systems); the distal links' rates from the cross
+products of the bars with their relative velocities and accelerations; the driving torques
+by Kane's equations, tau_k = sum_i m_i (a_i - g).dc_i/dv_k + I_i alpha_i domega_i/dv_k, the
+partial velocities from the same velocity analysis at unit crank rates. The reduced model
+of the forward dynamics follows from it: N_r(v, v') = tau(v, v', 0), M_r e_k =
+tau(v, v', e_k) - N_r. Moments of the plant forces by tensor Gauss-Legendre quadrature.
+
+The coordinates are declared interleaved (theta1, theta2, theta3, theta4) and the gains
+differ per actuator, so that the ordering of actuated and dependent coordinates is checked.
+"""
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+import mbuq
+from mbuq import propagate
+from mbuq.dynamics import simulate
+from mbuq.errors import AssemblyError, ConvergenceError, OptionError, ProblemFileError
+from mbuq.models import KinematicChain
+from mbuq.status import Status
+
+FIVEBAR = """
+name = "five-bar under computed torque"
+
+[parameters]
+d = 0.25
+a1 = 0.2
+a2 = 0.2
+b1 = { distribution = "uniform", low = 0.298, high = 0.302 }
+b2 = { distribution = "uniform", low = 0.298, high = 0.302 }
+m_crank = 0.5
+m_distal = 0.4
+mp = { distribution = "uniform", low = 0.3, high = 0.5 }
+
+[coordinates]
+theta1 = {}
+theta2 = { guess = "46 deg" }
+theta3 = { guess = "134 deg" }
+theta4 = {}
+
+[constraints]
+close_x = "a1*cos(theta1) + b1*cos(theta2) - d - a2*cos(theta4) - b2*cos(theta3)"
+close_y = "a1*sin(theta1) + b1*sin(theta2) - a2*sin(theta4) - b2*sin(theta3)"
+
+[outputs]
+tool_x = "a1*cos(theta1) + b1*cos(theta2)"
+tool_y = "a1*sin(theta1) + b1*sin(theta2)"
+
+[bodies]
+crank1  = { mass = "m_crank", com = ["a1/2*cos(theta1)", "a1/2*sin(theta1)"], angle = "theta1", inertia = "m_crank*a1**2/12" }
+crank2  = { mass = "m_crank", com = ["d + a2/2*cos(theta4)", "a2/2*sin(theta4)"], angle = "theta4", inertia = "m_crank*a2**2/12" }
+distal1 = { mass = "m_distal", com = ["a1*cos(theta1) + b1/2*cos(theta2)", "a1*sin(theta1) + b1/2*sin(theta2)"], angle = "theta2", inertia = "m_distal*b1**2/12" }
+distal2 = { mass = "m_distal", com = ["d + a2*cos(theta4) + b2/2*cos(theta3)", "a2*sin(theta4) + b2/2*sin(theta3)"], angle = "theta3", inertia = "m_distal*b2**2/12" }
+payload = { mass = "mp", com = ["a1*cos(theta1) + b1*cos(theta2)", "a1*sin(theta1) + b1*sin(theta2)"], angle = 0, inertia = 0 }
+
+[dynamics]
+gravity = [0.0, -9.81]
+
+[trajectory]
+theta4 = "1.1416 + 0.3*cos(pi*t)"
+theta1 = "2.0 + 0.3*sin(pi*t)"
+
+[control]
+law = "computed-torque"
+kp = [100.0, 64.0]
+kd = [20.0, 16.0]
+initial_error = ["1 deg", "-0.5 deg"]
+controller_model = "nominal"
+
+[time]
+start = 0.0
+stop = 0.5
+steps = 11
+"""  # noqa: E501
+
+#: The same mechanism as a kinematic problem: the cranks driven along the trajectory.
+KINEMATIC = FIVEBAR.split("[trajectory]")[0].replace(
+    "theta1 = {}", 'theta1 = { driven = true, value = "2.0 + 0.3*sin(pi*t)" }').replace(
+    "theta4 = {}", 'theta4 = { driven = true, value = "1.1416 + 0.3*cos(pi*t)" }') + """
+[motion]
+t = { start = 0.0, stop = 0.5, steps = 11 }
+"""
+
+D, A1, A2, M_CRANK, M_DISTAL, G = 0.25, 0.2, 0.2, 0.5, 0.4, 9.81
+NOMINAL = (0.3, 0.3, 0.4)                             # b1, b2, mp
+BOUNDS = ((0.298, 0.302), (0.298, 0.302), (0.3, 0.5))
+KP, KD = np.array([100.0, 64.0]), np.array([20.0, 16.0])
+E0 = np.radians([1.0, -0.5])
+ACTUATED, DEPENDENT, OUTPUTS = ("theta1", "theta4"), ("theta2", "theta3"), ("tool_x", "tool_y")
+#: Integration tolerances of the tests that compare statistics (the statistics compared
+#: are ~1e-3 relative to their scale apart at most; the solver's error is ~1e-8).
+LOOSE = {"rtol": 1e-8, "atol": 1e-10}
+#: Tolerances of the sample-level comparisons.
+TIGHT = {"rtol": 1e-11, "atol": 1e-13}
+
+
+def edit(text, old, new):
+    assert old in text, old
+    return text.replace(old, new)
+
+
+# --------------------------------------------------------------------------- reference
+
+
+def desired(t):
+    """v_d, v_d', v_d'' of the cranks, each ``(n_t, 2)``."""
+    t = np.asarray(t, dtype=float)
+    w = np.pi
+    return (np.stack([2.0 + 0.3 * np.sin(w * t), 1.1416 + 0.3 * np.cos(w * t)], -1),
+            np.stack([0.3 * w * np.cos(w * t), -0.3 * w * np.sin(w * t)], -1),
+            np.stack([-0.3 * w**2 * np.sin(w * t), -0.3 * w**2 * np.cos(w * t)], -1))
+
+
+def cross(a, b):
+    return a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
+
+
+def dot(a, b):
+    return np.sum(a * b, axis=-1)
+
+
+def perp(a):
+    """a turned by +90 degrees."""
+    return np.stack([-a[..., 1], a[..., 0]], -1)
+
+
+def solve_rows(r1, r2, c1, c2):
+    """x with r1.x = c1 and r2.x = c2 (Cramer's rule)."""
+    det = cross(r1, r2)
+    return np.stack([(c1 * r2[..., 1] - r1[..., 1] * c2) / det,
+                     (r1[..., 0] * c2 - c1 * r2[..., 0]) / det], -1)
+
+
+def point(centre, length, angle, rate, accel):
+    """Position, velocity, acceleration of the point at ``length`` along a bar of
+    ``angle`` from the fixed point ``centre``."""
+    e = np.stack([np.cos(angle), np.sin(angle)], -1)
+    rate, accel = rate[..., None], accel[..., None]
+    return (centre + length * e, length * rate * perp(e),
+            length * (accel * perp(e) - rate**2 * e))
+
+
+def kinematics(v, vd, vdd, b1, b2):
+    """The five-bar's motion from the cranks' ``v, v', v''`` (``(..., 2)``)."""
+    b1, b2 = np.asarray(b1, dtype=float), np.asarray(b2, dtype=float)
+    origin = np.zeros(v.shape)
+    A = point(origin, A1, v[..., 0], vd[..., 0], vdd[..., 0])
+    B = point(origin + [D, 0.0], A2, v[..., 1], vd[..., 1], vdd[..., 1])
+    ab = B[0] - A[0]
+    dist = np.linalg.norm(ab, axis=-1)
+    along = (b1**2 - b2**2 + dist**2) / (2 * dist)
+    with np.errstate(invalid="ignore"):
+        height = np.sqrt(b1**2 - along**2)      # NaN where the loop cannot close
+    P = A[0] + (along[..., None] * ab + height[..., None] * perp(ab)) / dist[..., None]
+    ra, rb = P - A[0], P - B[0]
+    Pd = solve_rows(ra, rb, dot(ra, A[1]), dot(rb, B[1]))
+    Pdd = solve_rows(ra, rb, dot(ra, A[2]) - dot(Pd - A[1], Pd - A[1]),
+                     dot(rb, B[2]) - dot(Pd - B[1], Pd - B[1]))
+    return {"A": A, "B": B, "P": (P, Pd, Pdd),
+            "u": np.stack([np.arctan2(ra[..., 1], ra[..., 0]),
+                           np.arctan2(rb[..., 1], rb[..., 0])], -1),
+            "ud": np.stack([cross(ra, Pd - A[1]) / b1**2, cross(rb, Pd - B[1]) / b2**2], -1),
+            "udd": np.stack([cross(ra, Pdd - A[2]) / b1**2,
+                             cross(rb, Pdd - B[2]) / b2**2], -1),
+            "crank": (vd, vdd)}
+
+
+def bodies(k, b1, b2, mp):
+    """``(mass, com (position, velocity, acceleration), inertia, rate, acceleration)``."""
+    A, B, P = k["A"], k["B"], k["P"]
+    fixed = (np.array([D, 0.0]), 0.0, 0.0)
+    (w1, w4), (al1, al4) = (k["crank"][0][..., j] for j in (0, 1)), \
+        (k["crank"][1][..., j] for j in (0, 1))
+    w2, w3 = k["ud"][..., 0], k["ud"][..., 1]
+    al2, al3 = k["udd"][..., 0], k["udd"][..., 1]
+
+    def mid(p, q):
+        return tuple(0.5 * (x + y) for x, y in zip(p, q))
+
+    return [(M_CRANK, mid((0.0, 0.0, 0.0), A), M_CRANK * A1**2 / 12, w1, al1),
+            (M_CRANK, mid(fixed, B), M_CRANK * A2**2 / 12, w4, al4),
+            (M_DISTAL, mid(A, P), M_DISTAL * b1**2 / 12, w2, al2),
+            (M_DISTAL, mid(B, P), M_DISTAL * b2**2 / 12, w3, al3),
+            (mp, P, 0.0, 0.0, 0.0)]
+
+
+def inverse(v, vd, vdd, b1, b2, mp):
+    """The cranks' driving torques ``(..., 2)`` by Kane's equations."""
+    mp = np.asarray(mp, dtype=float)
+    k = kinematics(v, vd, vdd, b1, b2)
+    gravity = np.array([0.0, -G])
+    actual = bodies(k, b1, b2, mp)
+    tau = []
+    for j in range(2):
+        unit = np.zeros(v.shape)
+        unit[..., j] = 1.0
+        partial = bodies(kinematics(v, unit, np.zeros(v.shape), b1, b2), b1, b2, mp)
+        tau.append(sum(m * dot(c[2] - gravity, cp[1]) + inertia * alpha * wp
+                       for (m, c, inertia, _, alpha), (_, cp, _, wp, _) in
+                       zip(actual, partial)))
+    return np.stack(tau, -1)
+
+
+def reduced(v, vd, b1, b2, mp):
+    """M_r ``(..., 2, 2)`` and N_r ``(..., 2)`` from :func:`inverse`."""
+    bias = inverse(v, vd, np.zeros(v.shape), b1, b2, mp)
+    columns = [inverse(v, vd, np.broadcast_to(e, v.shape), b1, b2, mp) - bias
+               for e in np.eye(2)]
+    return np.stack(columns, -1), bias
+
+
+def closed_loop(plant, controller, times):
+    """The five-bar under the computed-torque law, integrated here: ``(v, v')``, each
+    ``(B, n_t, 2)``, of plants ``(B, 3)`` (b1, b2, mp) and a controller ``(3,)``."""
+    plant = np.atleast_2d(plant)
+    batch = plant.shape[0]
+
+    def rhs(t, y):
+        v, vd = y.reshape(batch, 2, 2).transpose(1, 0, 2)
+        qd, qdd_d = (x[0] for x in desired([t])[1:])
+        e, ed = desired([t])[0][0] - v, qd - vd
+        accel = qdd_d + KD * ed + KP * e                 # q_d'' - w
+        m_c, n_c = reduced(v, vd, *controller)
+        force = np.einsum("bij,bj->bi", m_c, accel) + n_c
+        m_p, n_p = reduced(v, vd, *plant.T)
+        vdd = np.linalg.solve(m_p, (force - n_p)[..., None])[..., 0]
+        return np.stack([vd, vdd], 1).reshape(-1)
+
+    q0, qd0 = (x[0] for x in desired([times[0]])[:2])
+    y0 = np.tile(np.concatenate([q0 - E0, qd0]), batch)
+    sol = solve_ivp(rhs, (times[0], times[-1]), y0, t_eval=times, method="DOP853",
+                    rtol=1e-12, atol=1e-14)
+    assert sol.success
+    y = sol.y.reshape(batch, 2, 2, times.size).transpose(1, 0, 3, 2)
+    return y[0], y[1]
+
+
+def gauss_moments(f, nodes=5):
+    """Mean and std of ``f(b1, b2, mp)`` (arrays of one axis, samples first) under the
+    uniform distributions, by the tensor Gauss-Legendre rule."""
+    x, w = np.polynomial.legendre.leggauss(nodes)
+    points = [lo + (hi - lo) * (x + 1) / 2 for lo, hi in BOUNDS]
+    grid = np.stack([g.ravel() for g in np.meshgrid(*points, indexing="ij")], -1)
+    weights = np.prod(np.stack([g.ravel() for g in np.meshgrid(*[w / 2] * 3,
+                                                                indexing="ij")], -1), -1)
+    values = f(grid)
+    mean = np.tensordot(weights, values, axes=(0, 0))
+    std = np.sqrt(np.tensordot(weights, (values - mean) ** 2, axes=(0, 0)))
+    return mean, std
+
+
+# --------------------------------------------------------------------------- fixtures
+
+
+@pytest.fixture(scope="module")
+def nominal():
+    return mbuq.loads(FIVEBAR, source="fivebar.toml")
+
+
+@pytest.fixture(scope="module")
+def plant():
+    text = edit(FIVEBAR, 'initial_error = ["1 deg", "-0.5 deg"]', "initial_error = [0.0, 0.0]")
+    return mbuq.loads(edit(text, 'controller_model = "nominal"', 'controller_model = "plant"'),
+                      source="fivebar_plant.toml")
+
+
+def close(got, want, rtol):
+    """Agreement relative to the largest magnitude of the reference."""
+    want = np.asarray(want)
+    np.testing.assert_allclose(got, want, rtol=0, atol=rtol * np.abs(want).max())
+
+
+def samples():
+    """Parameter sets (b1, b2, mp): two corners of the support and an interior point."""
+    return np.array([[0.298, 0.302, 0.3], [0.302, 0.298, 0.5], [0.3013, 0.2991, 0.37]])
+
+
+# --------------------------------------------------------------------------- plant setting
+
+
+def test_problem_partitions_the_coordinates(nominal):
+    assert nominal.kind == "control"
+    assert nominal.driven_names == ACTUATED
+    assert nominal.dependent_names == DEPENDENT
+    assert nominal.output_names == OUTPUTS
+    assert nominal.random_variable_names == ("b1", "b2", "mp")
+
+
+def test_plant_motion_tracks_and_forces_equal_inverse_dynamics(plant):
+    """Zero initial error, controller = plant: the cranks follow v_d exactly for every
+    plant, and the forces are the plant's inverse dynamics along v_d."""
+    x = samples()
+    loop = simulate(plant, plant.parameter_values(x), solver=TIGHT)
+    v, vd, vdd = desired(loop.time)
+    shape = loop.q.shape
+    assert shape == (3, 11, 2) and loop.force.shape == (3, 11, 2)
+    np.testing.assert_allclose(loop.q, np.broadcast_to(v, shape), rtol=0, atol=1e-10)
+    np.testing.assert_allclose(loop.qd, np.broadcast_to(vd, shape), rtol=0, atol=1e-9)
+    np.testing.assert_allclose(loop.error, 0.0, atol=1e-10)
+    nominal_chain = kinematics(v, vd, vdd, *NOMINAL[:2])
+    for k in range(len(x)):
+        chain = kinematics(v, vd, vdd, *x[k, :2])
+        close(loop.force[k], inverse(v, vd, vdd, *x[k]), 1e-9)
+        np.testing.assert_allclose(loop.dependent["u"][k], chain["u"], rtol=0, atol=1e-10)
+        np.testing.assert_allclose(loop.dependent["ud"][k], chain["ud"], rtol=0, atol=1e-9)
+        np.testing.assert_allclose(loop.dependent["z"][k], chain["P"][0], rtol=0, atol=1e-11)
+        np.testing.assert_allclose(loop.dependent["zd"][k], chain["P"][1], rtol=0, atol=1e-10)
+        # Dependent coordinates and outputs: errors against the nominal chain on v_d.
+        np.testing.assert_allclose(loop.dependent["error_u"][k],
+                                   nominal_chain["u"] - chain["u"], rtol=0, atol=1e-10)
+        np.testing.assert_allclose(loop.dependent["error_z"][k],
+                                   nominal_chain["P"][0] - chain["P"][0], rtol=0, atol=1e-11)
+    # The plants' tool points differ by millimetres although the cranks move alike.
+    assert np.abs(loop.dependent["error_z"]).max() > 1e-3
+    levels = loop.levels()
+    assert levels["position"].shape == (3, 11, 6)
+    assert np.all(np.isnan(levels["force"][..., 2:]))
+
+
+def test_plant_galerkin_against_quadrature(plant):
+    """Forces, and the random dependent coordinates and tool point, against the
+    Gauss-Legendre moments of the reference (5 nodes per variable)."""
+    result = propagate(plant, "galerkin", order=2, solver=LOOSE)
+    assert result.extra["controller_model"] == "plant"
+    assert set(result.results) == {"position", "velocity", "error", "force"}
+    assert list(result.results["position"]) == list(ACTUATED + DEPENDENT + OUTPUTS)
+    assert list(result.results["force"]) == list(ACTUATED)
+    t = plant.control.time
+    v, vd, vdd = desired(t)
+
+    def forces(grid):
+        return inverse(v, vd, vdd, *(grid[:, None, j] for j in range(3)))
+
+    def tool(grid):
+        return kinematics(v, vd, vdd, grid[:, None, 0], grid[:, None, 1])["P"][0]
+
+    def angles(grid):
+        return kinematics(v, vd, vdd, grid[:, None, 0], grid[:, None, 1])["u"]
+
+    for f, names, level in ((forces, ACTUATED, "force"), (tool, OUTPUTS, "position"),
+                            (angles, DEPENDENT, "position")):
+        mean, std = gauss_moments(f)
+        for j, name in enumerate(names):
+            q = result.results[level][name]
+            close(q.mean, mean[:, j], 1e-7)
+            close(q.std, std[:, j], 1e-4)
+    # The actuated motion is deterministic.
+    for j, name in enumerate(ACTUATED):
+        q = result.results["position"][name]
+        np.testing.assert_allclose(q.mean, v[:, j], rtol=0, atol=1e-8)
+        assert q.std.max() < 1e-8
+
+
+def test_kinematic_file_gives_the_same_forces(plant):
+    """The same mechanism read as a kinematic problem with bodies: the inverse dynamics
+    along the driven motion (a second path through mbuq) equals the reference."""
+    kinematic = mbuq.loads(KINEMATIC, source="fivebar_kinematic.toml")
+    assert kinematic.kind != "control"
+    model = KinematicChain(kinematic)
+    model.prepare()
+    x = samples()
+    solution = model.solve(x.T)
+    assert np.all(solution.status == Status.OK)
+    names = list(model.quantities)
+    t = kinematic.time
+    v, vd, vdd = desired(t)
+    for k in range(len(x)):
+        want = inverse(v, vd, vdd, *x[k])
+        for j, name in enumerate(ACTUATED):
+            close(solution.values["force"][names.index(name), :, k], want[:, j], 1e-9)
+    # ... and equals the control problem's plant forces, sample by sample.
+    loop = simulate(plant, plant.parameter_values(x), solver=TIGHT)
+    for j, name in enumerate(ACTUATED):
+        close(solution.values["force"][names.index(name)].T, loop.force[..., j], 1e-9)
+
+
+# --------------------------------------------------------------------------- nominal setting
+
+
+def test_nominal_sample_against_independent_closed_loop(nominal):
+    """Plants of given parameters under the nominal controller, integrated here."""
+    x = samples()[:2]
+    loop = simulate(nominal, nominal.parameter_values(x), nominal.nominal_parameters,
+                    solver=TIGHT)
+    v, vd = closed_loop(x, NOMINAL, loop.time)
+    np.testing.assert_allclose(loop.q, v, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(loop.qd, vd, rtol=0, atol=1e-8)
+    v_d, vd_d, vdd_d = desired(loop.time)
+    np.testing.assert_allclose(loop.error, v_d - v, rtol=0, atol=1e-9)
+    # The controller's torques: its nominal model at the measured state.
+    accel = vdd_d + KD * (vd_d - vd) + KP * (v_d - v)
+    m_c, n_c = reduced(v, vd, *NOMINAL)
+    close(loop.force, np.einsum("btij,btj->bti", m_c, accel) + n_c, 1e-8)
+    # The plants' dependent coordinates and tool points, and their errors.
+    nominal_chain = kinematics(v_d, vd_d, vdd_d, *NOMINAL[:2])
+    for k in range(len(x)):
+        chain = kinematics(v[k], vd[k], np.zeros_like(v[k]), *x[k, :2])
+        np.testing.assert_allclose(loop.dependent["u"][k], chain["u"], rtol=0, atol=1e-8)
+        np.testing.assert_allclose(loop.dependent["z"][k], chain["P"][0], rtol=0, atol=1e-9)
+        np.testing.assert_allclose(loop.dependent["zd"][k], chain["P"][1], rtol=0, atol=1e-8)
+        np.testing.assert_allclose(loop.dependent["error_z"][k],
+                                   nominal_chain["P"][0] - chain["P"][0], rtol=0, atol=1e-9)
+    # The mismatch matters: the plants' cranks part by more than the solver's error.
+    assert np.abs(loop.q[0] - loop.q[1]).max() > 1e-4
+
+
+def test_nominal_galerkin_agrees_with_monte_carlo(nominal):
+    galerkin = propagate(nominal, "galerkin", order=2, solver=LOOSE)
+    mc = propagate(nominal, "monte-carlo", samples=400, seed=7, solver=LOOSE)
+    assert galerkin.extra["controller_model"] == "nominal" and mc.failed == 0
+    z = 4.0  # 3 times x 4 quantities x 2 moments at a fixed seed
+    times = [3, 6, 10]  # not t = 0, where the force is deterministic
+    for level, name in (("error", "tool_x"), ("error", "tool_y"), ("force", "theta1"),
+                        ("force", "theta4")):
+        g, m = galerkin.results[level][name], mc.results[level][name]
+        assert np.all(np.abs(g.mean - m.mean)[times] <= z * m.stderr_mean[times]), (level, name)
+        assert np.all(np.abs(g.std - m.std)[times] <= z * m.stderr_std[times]), (level, name)
+    # The motion is random: the nominal controller does not cancel the plant's dynamics.
+    assert galerkin.results["position"]["theta1"].std[-1] > 1e-5
+
+
+@pytest.mark.slow  # seconds: 64 closed loops integrated here
+def test_nominal_galerkin_against_independent_quadrature(nominal):
+    """galerkin's moments against the 4-node-per-variable Gauss-Legendre moments of the
+    closed loop integrated here (the random variation is smooth: b1, b2 within 0.7 %)."""
+    result = propagate(nominal, "galerkin", order=3, solver=TIGHT)
+    t = nominal.control.time
+
+    def motion(grid):
+        v, _ = closed_loop(grid, NOMINAL, t)
+        return np.concatenate([v, np.stack([kinematics(v[k], v[k], v[k], *grid[k, :2])["P"][0]
+                                            for k in range(len(grid))])], -1)
+
+    mean, std = gauss_moments(motion, nodes=4)
+    for j, name in enumerate(ACTUATED + OUTPUTS):
+        q = result.results["position"][name]
+        close(q.mean, mean[:, j], 1e-9)
+        close(q.std, std[:, j], 1e-4)
