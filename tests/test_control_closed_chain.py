@@ -10,12 +10,16 @@ differentiated once and twice (2x2 systems); the distal links' rates from the cr
 products of the bars with their relative velocities and accelerations; the driving torques
 by Kane's equations, tau_k = sum_i m_i (a_i - g).dc_i/dv_k + I_i alpha_i domega_i/dv_k, the
 partial velocities from the same velocity analysis at unit crank rates. The reduced model
-of the forward dynamics follows from it: N_r(v, v') = tau(v, v', 0), M_r e_k =
-tau(v, v', e_k) - N_r. Moments of the plant forces by tensor Gauss-Legendre quadrature.
+of the forward dynamics follows from them: N_r(v, v') = tau(v, v', 0) and
+M_r = sum_i m_i J_i^T J_i + I_i j_i^T j_i (J_i, j_i the partial velocities); the closed
+loop is integrated here with scipy's solve_ivp. Moments by tensor Gauss-Legendre
+quadrature.
 
 The coordinates are declared interleaved (theta1, theta2, theta3, theta4) and the gains
 differ per actuator, so that the ordering of actuated and dependent coordinates is checked.
 """
+
+import re
 
 import numpy as np
 import pytest
@@ -193,29 +197,37 @@ def bodies(k, b1, b2, mp):
             (mp, P, 0.0, 0.0, 0.0)]
 
 
-def inverse(v, vd, vdd, b1, b2, mp):
-    """The cranks' driving torques ``(..., 2)`` by Kane's equations."""
+def kane(v, vd, vdd, b1, b2, mp):
+    """The cranks' driving torques ``(..., 2)`` by Kane's equations, and the reduced mass
+    matrix ``(..., 2, 2)`` from the same partial velocities (sum of m J^T J + I j^T j)."""
     mp = np.asarray(mp, dtype=float)
-    k = kinematics(v, vd, vdd, b1, b2)
     gravity = np.array([0.0, -G])
-    actual = bodies(k, b1, b2, mp)
-    tau = []
+    actual = bodies(kinematics(v, vd, vdd, b1, b2), b1, b2, mp)
+    partial = []
     for j in range(2):
         unit = np.zeros(v.shape)
         unit[..., j] = 1.0
-        partial = bodies(kinematics(v, unit, np.zeros(v.shape), b1, b2), b1, b2, mp)
-        tau.append(sum(m * dot(c[2] - gravity, cp[1]) + inertia * alpha * wp
-                       for (m, c, inertia, _, alpha), (_, cp, _, wp, _) in
-                       zip(actual, partial)))
-    return np.stack(tau, -1)
+        partial.append(bodies(kinematics(v, unit, np.zeros(v.shape), b1, b2), b1, b2, mp))
+    tau = np.stack([sum(m * dot(c[2] - gravity, cp[1]) + inertia * alpha * wp
+                        for (m, c, inertia, _, alpha), (_, cp, _, wp, _) in zip(actual, p))
+                    for p in partial], -1)
+    mass = np.stack([np.stack([sum(m * dot(cj[1], ck[1]) + inertia * wj * wk
+                                   for (m, cj, inertia, wj, _), (_, ck, _, wk, _) in
+                                   zip(pj, pk)) for pk in partial], -1)
+                     for pj in partial], -2)
+    return tau, mass
+
+
+def inverse(v, vd, vdd, b1, b2, mp):
+    """The cranks' driving torques along ``v, v', v''``, ``(..., 2)``."""
+    return kane(v, vd, vdd, b1, b2, mp)[0]
 
 
 def reduced(v, vd, b1, b2, mp):
-    """M_r ``(..., 2, 2)`` and N_r ``(..., 2)`` from :func:`inverse`."""
-    bias = inverse(v, vd, np.zeros(v.shape), b1, b2, mp)
-    columns = [inverse(v, vd, np.broadcast_to(e, v.shape), b1, b2, mp) - bias
-               for e in np.eye(2)]
-    return np.stack(columns, -1), bias
+    """M_r ``(..., 2, 2)`` and N_r ``(..., 2)``: N_r is the torque at zero crank
+    accelerations."""
+    bias, mass = kane(v, vd, np.zeros(v.shape), b1, b2, mp)
+    return mass, bias
 
 
 def closed_loop(plant, controller, times):
@@ -238,7 +250,7 @@ def closed_loop(plant, controller, times):
     q0, qd0 = (x[0] for x in desired([times[0]])[:2])
     y0 = np.tile(np.concatenate([q0 - E0, qd0]), batch)
     sol = solve_ivp(rhs, (times[0], times[-1]), y0, t_eval=times, method="DOP853",
-                    rtol=1e-12, atol=1e-14)
+                    rtol=1e-11, atol=1e-13)
     assert sol.success
     y = sol.y.reshape(batch, 2, 2, times.size).transpose(1, 0, 3, 2)
     return y[0], y[1]
@@ -413,11 +425,57 @@ def test_nominal_sample_against_independent_closed_loop(nominal):
     assert np.abs(loop.q[0] - loop.q[1]).max() > 1e-4
 
 
-def test_nominal_galerkin_agrees_with_monte_carlo(nominal):
-    galerkin = propagate(nominal, "galerkin", order=2, solver=LOOSE)
+@pytest.fixture(scope="module")
+def nominal_galerkin(nominal):
+    return propagate(nominal, "galerkin", order=2, solver=LOOSE)
+
+
+def nominal_moments(problem, nodes):
+    """Mean and std over the Gauss-Legendre grid of the closed loops integrated here:
+    ``(n_t, 6)``: the cranks, the tool point, the torques."""
+    t = problem.control.time
+    v_d, vd_d, vdd_d = desired(t)
+
+    def motion(grid):
+        v, vd = closed_loop(grid, NOMINAL, t)
+        tool = kinematics(v, vd, np.zeros(v.shape), grid[:, None, 0], grid[:, None, 1])["P"][0]
+        m_c, n_c = reduced(v, vd, *NOMINAL)
+        accel = vdd_d + KD * (vd_d - vd) + KP * (v_d - v)
+        return np.concatenate([v, tool, np.einsum("btij,btj->bti", m_c, accel) + n_c], -1)
+
+    return gauss_moments(motion, nodes)
+
+
+NOMINAL_QUANTITIES = tuple(("position", n) for n in ACTUATED + OUTPUTS) + \
+    tuple(("force", n) for n in ACTUATED)
+
+
+def test_nominal_galerkin_against_independent_quadrature(nominal, nominal_galerkin):
+    """galerkin's moments against the 4-node-per-variable Gauss-Legendre moments of the
+    closed loops integrated here (converged: 5 nodes change the std by 5e-10 relative).
+    Order 2 is within ~1e-6 in std (order 3: 1e-9, below); the solver (1e-8) costs ~1e-10."""
+    mean, std = nominal_moments(nominal, 4)
+    for j, (level, name) in enumerate(NOMINAL_QUANTITIES):
+        q = nominal_galerkin.results[level][name]
+        close(q.mean, mean[:, j], 1e-8)
+        close(q.std, std[:, j], 1e-5)
+
+
+@pytest.mark.slow  # seconds: order 3 at tight tolerances
+def test_nominal_galerkin_order_3_against_independent_quadrature(nominal):
+    result = propagate(nominal, "galerkin", order=3, solver=TIGHT)
+    mean, std = nominal_moments(nominal, 4)
+    for j, (level, name) in enumerate(NOMINAL_QUANTITIES):
+        q = result.results[level][name]
+        close(q.mean, mean[:, j], 1e-10)
+        close(q.std, std[:, j], 1e-8)
+
+
+def test_nominal_galerkin_agrees_with_monte_carlo(nominal, nominal_galerkin):
+    galerkin = nominal_galerkin
     mc = propagate(nominal, "monte-carlo", samples=400, seed=7, solver=LOOSE)
     assert galerkin.extra["controller_model"] == "nominal" and mc.failed == 0
-    z = 4.0  # 3 times x 4 quantities x 2 moments at a fixed seed
+    z = 4.0  # 3 times x 4 quantities x 2 moments at a fixed seed (largest here: 1.3)
     times = [3, 6, 10]  # not t = 0, where the force is deterministic
     for level, name in (("error", "tool_x"), ("error", "tool_y"), ("force", "theta1"),
                         ("force", "theta4")):
@@ -425,23 +483,138 @@ def test_nominal_galerkin_agrees_with_monte_carlo(nominal):
         assert np.all(np.abs(g.mean - m.mean)[times] <= z * m.stderr_mean[times]), (level, name)
         assert np.all(np.abs(g.std - m.std)[times] <= z * m.stderr_std[times]), (level, name)
     # The motion is random: the nominal controller does not cancel the plant's dynamics.
-    assert galerkin.results["position"]["theta1"].std[-1] > 1e-5
+    assert galerkin.results["position"]["theta1"].std[-1] > 1e-3
+    assert galerkin.results["error"]["tool_x"].std[-1] > 1e-3
 
 
-@pytest.mark.slow  # seconds: 64 closed loops integrated here
-def test_nominal_galerkin_against_independent_quadrature(nominal):
-    """galerkin's moments against the 4-node-per-variable Gauss-Legendre moments of the
-    closed loop integrated here (the random variation is smooth: b1, b2 within 0.7 %)."""
-    result = propagate(nominal, "galerkin", order=3, solver=TIGHT)
-    t = nominal.control.time
+# --------------------------------------------------------------------------- loader errors
 
-    def motion(grid):
-        v, _ = closed_loop(grid, NOMINAL, t)
-        return np.concatenate([v, np.stack([kinematics(v[k], v[k], v[k], *grid[k, :2])["P"][0]
-                                            for k in range(len(grid))])], -1)
 
-    mean, std = gauss_moments(motion, nodes=4)
-    for j, name in enumerate(ACTUATED + OUTPUTS):
-        q = result.results["position"][name]
-        close(q.mean, mean[:, j], 1e-9)
-        close(q.std, std[:, j], 1e-4)
+@pytest.mark.parametrize("old, new, match", [
+    ('theta1 = "2.0 + 0.3*sin(pi*t)"', 'theta1 = "2.0 + 0.3*sin(pi*t)"\ntheta2 = "0.8"',
+     r"trajectory\.theta2: unknown or dependent coordinate; expected one of the actuated "
+     r"\['theta1', 'theta4'\]"),
+    ("[outputs]", 'extra = "theta2 - theta3 + 1.5"\n\n[outputs]',
+     r"\[constraints\]: 3 constraints for 2 dependent coordinates"),
+    ('tool_y = "a1*sin(theta1) + b1*sin(theta2)"',
+     'tool_y = "a1*sin(theta1) + b1*sin(theta2)"\nspeed = "a1*theta1_dot"',
+     r"outputs\.speed: outputs of a control problem are functions of the coordinates only"),
+    ("kp = [100.0, 64.0]", "kp = [100.0, 64.0, 64.0, 64.0]",
+     r"control\.kp = .*expected a list of 2 numbers .*got 4"),
+    ("kd = [20.0, 16.0]", "kd = [20.0]", r"control\.kd = .*expected a list of 2 numbers .*got 1"),
+    ('initial_error = ["1 deg", "-0.5 deg"]', "initial_error = [0.0, 0.0, 0.0, 0.0]",
+     r"control\.initial_error = .*expected a list of 2 numbers .*got 4"),
+    ('theta4 = "1.1416 + 0.3*cos(pi*t)"\n', "",
+     r"\[trajectory\]: no desired trajectory for coordinate\(s\) \['theta4'\]"),
+])
+def test_loader_errors(old, new, match):
+    with pytest.raises(ProblemFileError, match=r"^c\.toml: " + match):
+        mbuq.loads(edit(FIVEBAR, old, new), source="c.toml")
+
+
+def test_closed_form_motion_is_refused(nominal, plant):
+    with pytest.raises(OptionError, match="closed-form' is for open chains"):
+        propagate(plant, "galerkin", motion="closed-form")
+    with pytest.raises(OptionError, match="closed-form' is for open chains"):
+        propagate(plant, "monte-carlo", samples=4, motion="closed-form")
+    with pytest.raises(OptionError, match="closed-form' holds only for controller_model='plant'"):
+        propagate(nominal, "galerkin", motion="closed-form")
+
+
+# --------------------------------------------------------------------------- failures
+
+#: A left distal link so short for some samples that the loop cannot close along the
+#: desired motion: |AB| grows from 0.359 m at t = 0 to 0.468 m at t = 0.5 s, so with
+#: b2 = 0.3 m the chain assembles at t = 0 for every b1 > 0.06 m and along the whole motion
+#: only for b1 >= |AB|(0.5) - b2 = 0.1676 m (a third of U[0.1, 0.3]).
+SHORT = edit(edit(edit(FIVEBAR, 'b1 = { distribution = "uniform", low = 0.298, high = 0.302 }',
+                       'b1 = { distribution = "uniform", low = 0.1, high = 0.3 }'),
+                  'b2 = { distribution = "uniform", low = 0.298, high = 0.302 }', "b2 = 0.3"),
+             'theta2 = { guess = "46 deg" }', 'theta2 = { guess = "40 deg" }')
+
+
+def assembles(b1, t):
+    """Whether the chain with b2 = 0.3 m closes on the desired motion at the times ``t``."""
+    v = desired(np.asarray(t, dtype=float))[0]
+    u = kinematics(v, v, v, np.asarray(b1, dtype=float)[..., None], 0.3)["u"]
+    return np.all(np.isfinite(u), axis=-1)
+
+
+def shortest_b1():
+    """The shortest b1 with which the chain assembles at every output time."""
+    v = desired(np.linspace(0.0, 0.5, 11))[0]
+    k = kinematics(v, v, v, 0.3, 0.3)
+    return np.linalg.norm(k["B"][0] - k["A"][0], axis=-1).max() - 0.3
+
+
+@pytest.fixture(scope="module")
+def short():
+    return mbuq.loads(SHORT, source="short.toml")
+
+
+@pytest.fixture(scope="module")
+def short_failure(short):
+    """The error of a Monte Carlo run of ``short`` without drop_failed."""
+    with pytest.raises(AssemblyError) as caught:
+        propagate(short, "monte-carlo", samples=40, seed=3, solver=LOOSE)
+    return str(caught.value)
+
+
+def named_samples(message):
+    """``[(b1, t)]`` of the failing samples an error message lists."""
+    return [(float(b), float(t)) for b, t in
+            re.findall(r"\bb1=([0-9.]+),.* at t=([0-9.e+-]+) s:", message)]
+
+
+def test_reference_assembly_limit():
+    limit = shortest_b1()
+    assert abs(limit - 0.16763) < 1e-5
+    assert np.array_equal(assembles([limit - 1e-6, limit + 1e-6], [0.0, 0.5]),
+                          [[True, False], [True, True]])
+
+
+def test_unassembled_samples_fail_monte_carlo(short, short_failure):
+    limit = shortest_b1()
+    assert re.match(r"Monte Carlo: \d+ of the first 40 samples failed", short_failure)
+    named = named_samples(short_failure)
+    assert named and all(b1 < limit for b1, _ in named), named
+    result = propagate(short, "monte-carlo", samples=40, seed=3, drop_failed=True,
+                       solver=LOOSE)
+    # Binomial(40, 0.338): mean 13.5, sd 3.0 (19 at this seed).
+    assert 3 <= result.failed <= 25 and result.dropped == result.failed
+    for level in ("position", "force"):
+        for q in result.results[level].values():
+            assert np.all(np.isfinite(q.mean)) and np.all(np.isfinite(q.std))
+
+
+@pytest.mark.xfail(strict=True, reason="a closed chain's failing sample is reported at "
+                                       "t=0 s, the first output time, not where it fails")
+def test_failing_samples_are_reported_where_they_fail(short_failure):
+    for b1, t in named_samples(short_failure):
+        assert not assembles(b1, [t])[0], (b1, t)
+
+
+def test_unassembled_samples_stop_galerkin(short):
+    """A PCE needs the model on the whole support: galerkin refuses, naming the range."""
+    with pytest.raises(ConvergenceError, match=r"b1 in \[0\.1, 0\.1676\) \(33\.8 % of its "
+                                               r"support"):
+        propagate(short, "galerkin", order=1, solver=LOOSE)
+
+
+def test_simulate_refuses_a_chain_that_cannot_assemble(short):
+    s = short.parameter_values(np.array([[0.1, 0.4]]))
+    with pytest.raises(ConvergenceError, match="the closed chain cannot be assembled at t="):
+        simulate(short, s, short.nominal_parameters, solver=LOOSE)
+
+
+@pytest.mark.xfail(strict=True, reason="a sample that assembles on the desired motion but "
+                                       "not on its own (nominal setting) stops the run: "
+                                       "drop_failed does not drop it")
+def test_samples_failing_during_integration_are_dropped():
+    """b1 >= 0.168 m assembles along the desired motion, but the nominal controller's
+    plants with b1 below ~0.185 m stray to where their loop cannot close (t ~ 0.41 s)."""
+    problem = mbuq.loads(edit(SHORT, "low = 0.1, high = 0.3", "low = 0.168, high = 0.3"),
+                         source="short.toml")
+    result = propagate(problem, "monte-carlo", samples=20, seed=3, drop_failed=True,
+                       solver=LOOSE)
+    assert result.failed > 0

@@ -27,6 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..dynamics.closed_loop import ClosedLoopSystem
 from ..engine.plotting import draw_bands
 from ..model.units import coordinate_units, force_unit
 
@@ -99,7 +100,9 @@ def _joint_figure(result, level, ax, *, symbol, color, units, title, desired=Non
 
 
 def trajectories_figure(result, problem=None, ax=None, *, units=None):
-    """Every joint's mean motion with ±1σ and ±2σ bands (and q_d(t) given ``problem``).
+    """Every joint's mean motion with ±1σ and ±2σ bands (and q_d(t) given ``problem``; a
+    closed chain's dependent coordinates and outputs against the nominal chain's on the
+    desired motion).
 
     Parameters
     ----------
@@ -118,10 +121,20 @@ def trajectories_figure(result, problem=None, ax=None, *, units=None):
         The figure of ``ax``, or the new one.
     """
     t = np.asarray(result.time, dtype=float)
-    desired = problem.dynamics_model.desired(t)[:, 0] if problem is not None else None
+    desired = _desired(problem, t) if problem is not None else None
     return _joint_figure(result, "position", ax, symbol="q", color="tab:blue",
                          units=_units(result, problem, units), title="joint trajectories",
                          desired=desired)
+
+
+def _desired(problem, t) -> np.ndarray:
+    """``(n_t, n_quantities)``: q_d(t) of the actuated coordinates and, for a closed chain,
+    the nominal chain's dependent coordinates and outputs along it."""
+    desired = problem.dynamics_model.desired(t)[:, 0]
+    if not problem.constraints:
+        return desired
+    loop = ClosedLoopSystem(problem, problem.nominal_parameters)
+    return np.concatenate([desired, *loop.desired_dependent(t)], axis=1)
 
 
 def forces_figure(result, ax=None, *, problem=None, units=None):

@@ -194,11 +194,16 @@ def write_report(out, mode, studies, plans, elapsed, machine) -> Path:
                       if lv not in plan.levels for q in qs.values()]
             if others:
                 worst = max(float(np.max(np.abs(q.std))) for _, q in others)
-                lines += [f"The other levels ({', '.join(sorted({lv for lv, _ in others}))}) "
-                          f"are deterministic: their largest std in the reference is "
-                          f"{worst:.2g} (rad, m or their rates), round-off and solver "
-                          "tolerance, as the thesis's analysis predicts when the controller "
-                          "uses the plant's model.", ""]
+                scale = max(float(np.max(np.abs(q.mean))) for _, q in others)
+                names = ", ".join(sorted({lv for lv, _ in others}))
+                if worst <= 1e-8 * max(scale, 1.0):
+                    lines += [f"The other levels ({names}) are deterministic: their largest "
+                              f"std in the reference is {worst:.2g} (rad, m or their rates), "
+                              "round-off and solver tolerance, as the thesis's analysis "
+                              "predicts when the controller uses the plant's model.", ""]
+                else:
+                    lines += [f"The other levels ({names}) are random too; `mbuq run` reports "
+                              "them, this study measures the ones above.", ""]
         lines += [headline_table(study), "",
                   f"![accuracy against wall time]({plan.key}/accuracy_vs_time.png)", ""]
         first = next(iter(study.levels))

@@ -9,6 +9,7 @@ four-bar, 1 var.  1–4     1e4, 1e5, 1e6, 1e7      1e4, 1e5, 1e6               
 four-bar, 2 var.  1–4     grid 500² … 25000²      grid 100², 300², 500²       grid 10², 20²
 SCARA, 4 var.     1–3     grid 41⁴, 61⁴, 81⁴      grid 11⁴, 21⁴, 31⁴          grid 3⁴, 4⁴
 SCARA CTC         1–3     1e3, 1e4, 1e5           1e2, 1e3                    1e1, 1e2
+four-bar torque   1–4     1e3, 1e4, 1e5           1e2, 1e3                    1e1, 1e2
 ================  ======  ======================  ==========================  ==================
 
 The full run keeps the thesis's counts where this project's solver finishes
@@ -92,6 +93,11 @@ PLANS = (
               # The forces are low-degree polynomials in lengths and masses, and every
               # node is a closed-loop simulation: 6^4 nodes (order 5) are exact here.
               exact_max_nodes=1300),
+    StudyPlan("fourbar_torque", "fourbar_torque.toml",
+              "Four-bar crank torque (bodies: random crank length and link masses), over a "
+              "revolution", (1, 2, 3, 4), {"full": (10**3, 10**4, 10**5),
+                                          "quick": (100, 1000), "smoke": (10, 100)}, False,
+              levels=("force",)),
 )
 
 #: The times the thesis reports (ch. 3.4; MATLAB on 2016 hardware), seconds.

@@ -26,8 +26,9 @@ def quantity_units(problem, levels) -> dict:
     """``units[level][name]`` for the levels and quantity names of a study.
 
     Kinematic levels scale the position unit (rad, rad/s, rad/s²); a
-    ``force`` level (computed torque control) is N·m for an angle and N for
-    a length; unknown levels and quantities get ``""``.
+    ``force`` level (computed torque control, driving forces) is N·m for an angle and N
+    for a length; a ``reaction`` is in force per unit of its constraint, which the
+    constraint's text alone does not say, and unknown levels and quantities get ``""``.
     """
     base = base_units(problem)
     out = {}
@@ -46,5 +47,6 @@ def quantity_units(problem, levels) -> dict:
 
 
 def display_name(level, name) -> str:
-    """How a quantity is named in labels: a driving force is ``f_<coordinate>``."""
-    return f"f_{name}" if level == "force" else name
+    """How a quantity is named in labels: a driving force is ``f_<coordinate>``, a
+    constraint's reaction ``λ_<constraint>``."""
+    return {"force": f"f_{name}", "reaction": f"λ_{name}"}.get(level, name)
