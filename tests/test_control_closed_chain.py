@@ -100,10 +100,10 @@ BOUNDS = ((0.298, 0.302), (0.298, 0.302), (0.3, 0.5))
 KP, KD = np.array([100.0, 64.0]), np.array([20.0, 16.0])
 E0 = np.radians([1.0, -0.5])
 ACTUATED, DEPENDENT, OUTPUTS = ("theta1", "theta4"), ("theta2", "theta3"), ("tool_x", "tool_y")
-#: Integration tolerances of the tests that compare statistics (the statistics compared
-#: are ~1e-3 relative to their scale apart at most; the solver's error is ~1e-8).
+#: Integration tolerances of the tests that compare statistics: they move the moments by
+#: ~1e-10 relative (against TIGHT), far below what those tests resolve, and save time.
 LOOSE = {"rtol": 1e-8, "atol": 1e-10}
-#: Tolerances of the sample-level comparisons.
+#: Tolerances of the sample-level comparisons (agreement ~1e-12 relative there).
 TIGHT = {"rtol": 1e-11, "atol": 1e-13}
 
 
@@ -178,12 +178,16 @@ def kinematics(v, vd, vdd, b1, b2):
             "crank": (vd, vdd)}
 
 
+def positions(v, b1, b2):
+    """:func:`kinematics` at rest (its position entries)."""
+    return kinematics(v, np.zeros(v.shape), np.zeros(v.shape), b1, b2)
+
+
 def bodies(k, b1, b2, mp):
     """``(mass, com (position, velocity, acceleration), inertia, rate, acceleration)``."""
     A, B, P = k["A"], k["B"], k["P"]
     fixed = (np.array([D, 0.0]), 0.0, 0.0)
-    (w1, w4), (al1, al4) = (k["crank"][0][..., j] for j in (0, 1)), \
-        (k["crank"][1][..., j] for j in (0, 1))
+    (w1, w4), (al1, al4) = (np.moveaxis(x, -1, 0) for x in k["crank"])
     w2, w3 = k["ud"][..., 0], k["ud"][..., 1]
     al2, al3 = k["udd"][..., 0], k["udd"][..., 1]
 
@@ -340,7 +344,8 @@ def test_plant_motion_tracks_and_forces_equal_inverse_dynamics(plant):
 
 def test_plant_galerkin_against_quadrature(plant):
     """Forces, and the random dependent coordinates and tool point, against the
-    Gauss-Legendre moments of the reference (5 nodes per variable)."""
+    Gauss-Legendre moments of the reference (5 nodes per variable; 4 or 6 change them by
+    1e-15). Order 2 is within 2e-9 in std (order 1: 2e-5, order 3: 2e-10)."""
     result = propagate(plant, "galerkin", order=2, solver=LOOSE)
     assert result.extra["controller_model"] == "plant"
     assert set(result.results) == {"position", "velocity", "error", "force"}
@@ -363,8 +368,8 @@ def test_plant_galerkin_against_quadrature(plant):
         mean, std = gauss_moments(f)
         for j, name in enumerate(names):
             q = result.results[level][name]
-            close(q.mean, mean[:, j], 1e-7)
-            close(q.std, std[:, j], 1e-4)
+            close(q.mean, mean[:, j], 1e-8)
+            close(q.std, std[:, j], 1e-7)
     # The actuated motion is deterministic.
     for j, name in enumerate(ACTUATED):
         q = result.results["position"][name]
@@ -415,7 +420,7 @@ def test_nominal_sample_against_independent_closed_loop(nominal):
     # The plants' dependent coordinates and tool points, and their errors.
     nominal_chain = kinematics(v_d, vd_d, vdd_d, *NOMINAL[:2])
     for k in range(len(x)):
-        chain = kinematics(v[k], vd[k], np.zeros_like(v[k]), *x[k, :2])
+        chain = kinematics(v[k], vd[k], np.zeros(v[k].shape), *x[k, :2])
         np.testing.assert_allclose(loop.dependent["u"][k], chain["u"], rtol=0, atol=1e-8)
         np.testing.assert_allclose(loop.dependent["z"][k], chain["P"][0], rtol=0, atol=1e-9)
         np.testing.assert_allclose(loop.dependent["zd"][k], chain["P"][1], rtol=0, atol=1e-8)
@@ -438,7 +443,7 @@ def nominal_moments(problem, nodes):
 
     def motion(grid):
         v, vd = closed_loop(grid, NOMINAL, t)
-        tool = kinematics(v, vd, np.zeros(v.shape), grid[:, None, 0], grid[:, None, 1])["P"][0]
+        tool = positions(v, grid[:, None, 0], grid[:, None, 1])["P"][0]
         m_c, n_c = reduced(v, vd, *NOMINAL)
         accel = vdd_d + KD * (vd_d - vd) + KP * (v_d - v)
         return np.concatenate([v, tool, np.einsum("btij,btj->bti", m_c, accel) + n_c], -1)
@@ -506,7 +511,8 @@ def test_nominal_galerkin_agrees_with_monte_carlo(nominal, nominal_galerkin):
      r"control\.initial_error = .*expected a list of 2 numbers .*got 4"),
     ('theta4 = "1.1416 + 0.3*cos(pi*t)"\n', "",
      r"\[trajectory\]: no desired trajectory for coordinate\(s\) \['theta4'\]"),
-])
+], ids=["dependent-trajectory", "extra-constraint", "velocity-output", "kp-length",
+        "kd-length", "initial-error-length", "missing-trajectory"])
 def test_loader_errors(old, new, match):
     with pytest.raises(ProblemFileError, match=r"^c\.toml: " + match):
         mbuq.loads(edit(FIVEBAR, old, new), source="c.toml")
@@ -536,14 +542,14 @@ SHORT = edit(edit(edit(FIVEBAR, 'b1 = { distribution = "uniform", low = 0.298, h
 def assembles(b1, t):
     """Whether the chain with b2 = 0.3 m closes on the desired motion at the times ``t``."""
     v = desired(np.asarray(t, dtype=float))[0]
-    u = kinematics(v, v, v, np.asarray(b1, dtype=float)[..., None], 0.3)["u"]
+    u = positions(v, np.asarray(b1, dtype=float)[..., None], 0.3)["u"]
     return np.all(np.isfinite(u), axis=-1)
 
 
 def shortest_b1():
     """The shortest b1 with which the chain assembles at every output time."""
     v = desired(np.linspace(0.0, 0.5, 11))[0]
-    k = kinematics(v, v, v, 0.3, 0.3)
+    k = positions(v, 0.3, 0.3)
     return np.linalg.norm(k["B"][0] - k["A"][0], axis=-1).max() - 0.3
 
 

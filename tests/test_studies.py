@@ -255,7 +255,7 @@ def test_reproduce_smoke_end_to_end(tmp_path, capsys):
     assert "MATLAB on 2016 hardware" in report
     assert "Times against the thesis" in report
     # Every study ran (a failing one fails the reproduction): none is skipped.
-    for key in ("fourbar_1d", "fourbar_2d", "scara_kinematics", "scara_ctc"):
+    for key in ("fourbar_1d", "fourbar_2d", "scara_kinematics", "scara_ctc", "fourbar_torque"):
         assert (tmp_path / key / "study.json").is_file()
         assert (tmp_path / key / "accuracy_vs_time.png").stat().st_size > 10_000
         assert f"({key}/accuracy_vs_time.png)" in report
@@ -264,7 +264,9 @@ def test_reproduce_smoke_end_to_end(tmp_path, capsys):
     for name in ("trajectories.png", "forces.png", "tracking_error.png"):
         assert (tmp_path / "scara_ctc" / name).stat().st_size > 10_000
     assert "(scara_ctc/forces.png)" in report
-    assert "(4 studies)" in capsys.readouterr().out
+    assert (tmp_path / "fourbar_torque" / "convergence_force.png").is_file()
+    assert "The other levels (acceleration, position, reaction, velocity) are random" in report
+    assert "(5 studies)" in capsys.readouterr().out
 
 
 def test_a_failing_study_fails_the_reproduction(tmp_path, capsys):

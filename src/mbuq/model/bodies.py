@@ -111,7 +111,7 @@ def body_energies(bodies, gravity, q, qd) -> tuple:
 INERTIA_TOL = 1e-12
 
 
-def inertial_violations(bodies, values: np.ndarray) -> list:
+def inertial_violations(bodies, values: np.ndarray, messages: bool = True) -> tuple:
     """What is unphysical in the bodies' masses and inertias, per parameter set.
 
     Parameters
@@ -119,46 +119,55 @@ def inertial_violations(bodies, values: np.ndarray) -> list:
     bodies : sequence of Body
     values : ndarray, shape (B, n_values)
         :func:`inertial_matrix` evaluated at B parameter sets.
+    messages : bool
+        Whether to write the messages (the mask alone is cheaper).
 
     Returns
     -------
-    list of list of str
-        Per parameter set: a negative mass, a negative inertia (planar), an inertia matrix
+    (ndarray of bool, list of list of str)
+        Per parameter set, whether something is unphysical, and what (when
+        ``messages``): a negative mass, a negative inertia (planar), an inertia matrix
         that is not positive semidefinite or whose principal moments break a triangle
-        inequality I_i <= I_j + I_k (spatial); empty when physical. A massless body is
-        fine.
+        inequality I_i <= I_j + I_k (spatial). A massless body is fine.
     """
     values = np.atleast_2d(values)
-    out = [[] for _ in range(values.shape[0])]
+    size = values.shape[0]
+    bad = np.zeros(size, dtype=bool)
+    out = [[] for _ in range(size)] if messages else []
     column = 0
     for body in bodies:
         mass = values[:, column]
         if body.spatial:
             upper = values[:, column + 1: column + 7]
-            inertia = np.empty((values.shape[0], 3, 3))
+            inertia = np.empty((size, 3, 3))
             for entry, (i, j) in zip(upper.T, _UPPER):
                 inertia[:, i, j] = inertia[:, j, i] = entry
             finite = np.all(np.isfinite(upper), axis=1)
-            moments = np.full((values.shape[0], 3), np.nan)
+            moments = np.full((size, 3), np.nan)
             moments[finite] = np.linalg.eigvalsh(inertia[finite])
             column += 7
         else:
             moments = values[:, column + 1: column + 2]
             column += 2
-        scale = INERTIA_TOL * np.maximum(np.nanmax(np.abs(moments), axis=1), 1e-300)
-        for row in range(values.shape[0]):
-            m, moment = mass[row], moments[row]
-            if not m >= 0:
-                out[row].append(f"body {body.name}: mass {m:.6g} kg is negative")
-            elif not np.all(moment >= -scale[row]):
-                shown = ", ".join(f"{v:.6g}" for v in moment)
-                out[row].append(f"body {body.name}: inertia is not positive semidefinite "
-                                f"(principal moments {shown} kg m²)")
-            elif body.spatial and not np.all(2 * moment.max() <= moment.sum() + scale[row]):
-                shown = ", ".join(f"{v:.6g}" for v in moment)
-                out[row].append(f"body {body.name}: principal moments {shown} kg m² break "
-                                "the triangle inequality I_i <= I_j + I_k")
-    return out
+        with np.errstate(invalid="ignore"):
+            scale = INERTIA_TOL * np.maximum(np.max(np.abs(moments), axis=1), 1e-300)
+            negative_mass = ~(mass >= 0)
+            indefinite = ~np.all(moments >= -scale[:, None], axis=1) & ~negative_mass
+            triangle = (~(2 * np.max(moments, axis=1) <= np.sum(moments, axis=1) + scale)
+                        if body.spatial else np.zeros(size, dtype=bool))
+        triangle &= ~negative_mass & ~indefinite
+        bad |= negative_mass | indefinite | triangle
+        if not messages:
+            continue
+        for row in np.flatnonzero(negative_mass):
+            out[row].append(f"body {body.name}: mass {mass[row]:.6g} kg is negative")
+        for row in np.flatnonzero(indefinite | triangle):
+            shown = ", ".join(f"{v:.6g}" for v in moments[row])
+            out[row].append(f"body {body.name}: inertia is not positive semidefinite "
+                            f"(principal moments {shown} kg m²)" if indefinite[row] else
+                            f"body {body.name}: principal moments {shown} kg m² break the "
+                            "triangle inequality I_i <= I_j + I_k")
+    return bad, out
 
 
 _UPPER = ((0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2))

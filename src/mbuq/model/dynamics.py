@@ -243,7 +243,11 @@ class DynamicsModel:
         """Whether each parameter set (rows of ``parameters``) describes a physical
         plant beyond its mass matrix: the bodies' masses and inertias (energies carry no
         more: always), ``(B,)``."""
-        return np.array([not why for why in self.violations(parameters)], dtype=bool)
+        parameters = np.atleast_2d(np.asarray(parameters, dtype=float))
+        bodies = self.problem.dynamics.bodies
+        if not bodies:
+            return np.ones(parameters.shape[0], dtype=bool)
+        return ~inertial_violations(bodies, self.inertials.numpy(parameters), False)[0]
 
     def mass_certainly_positive_definite(self, parameters: np.ndarray) -> np.ndarray:
         """Whether M is known positive definite at every q without evaluating it, per
@@ -258,7 +262,7 @@ class DynamicsModel:
         bodies = self.problem.dynamics.bodies
         if not bodies:
             return [[] for _ in range(parameters.shape[0])]
-        return inertial_violations(bodies, self.inertials.numpy(parameters))
+        return inertial_violations(bodies, self.inertials.numpy(parameters))[1]
 
     def fixed_violations(self) -> list:
         """What is unphysical whatever the parameters: nothing an energy can say."""

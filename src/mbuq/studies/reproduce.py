@@ -20,7 +20,7 @@ measured ~9e4 motions per second). Every study must succeed: a failing one
 fails the reproduction. :func:`mbuq.report.reproduce.reproduce` runs the plans
 and writes the report.
 
-Measured on a 2-core x86_64 machine: ``--quick`` about 40 s, the full run
+Measured on a 2-core x86_64 machine: ``--quick`` about 85 s, the full run
 22 min (6 min of it the 6.25e8 four-bar runs, 11 min the SCARA grid).
 """
 
