@@ -593,8 +593,6 @@ def test_unassembled_samples_fail_monte_carlo(short, short_failure):
             assert np.all(np.isfinite(q.mean)) and np.all(np.isfinite(q.std))
 
 
-@pytest.mark.xfail(strict=True, reason="a closed chain's failing sample is reported at "
-                                       "t=0 s, the first output time, not where it fails")
 def test_failing_samples_are_reported_where_they_fail(short_failure):
     for b1, t in named_samples(short_failure):
         assert not assembles(b1, [t])[0], (b1, t)
@@ -609,13 +607,11 @@ def test_unassembled_samples_stop_galerkin(short):
 
 def test_simulate_refuses_a_chain_that_cannot_assemble(short):
     s = short.parameter_values(np.array([[0.1, 0.4]]))
-    with pytest.raises(ConvergenceError, match="the closed chain cannot be assembled at t="):
+    with pytest.raises(ConvergenceError, match=r"the closed chain of 1 of 1 sample\(s\) cannot "
+                                               r"be assembled along its motion \(the first at t="):
         simulate(short, s, short.nominal_parameters, solver=LOOSE)
 
 
-@pytest.mark.xfail(strict=True, reason="a sample that assembles on the desired motion but "
-                                       "not on its own (nominal setting) stops the run: "
-                                       "drop_failed does not drop it")
 def test_samples_failing_during_integration_are_dropped():
     """b1 >= 0.168 m assembles along the desired motion, but the nominal controller's
     plants with b1 below ~0.185 m stray to where their loop cannot close (t ~ 0.41 s)."""
@@ -623,4 +619,9 @@ def test_samples_failing_during_integration_are_dropped():
                          source="short.toml")
     result = propagate(problem, "monte-carlo", samples=20, seed=3, drop_failed=True,
                        solver=LOOSE)
-    assert result.failed > 0
+    assert result.failed > 0 and result.dropped == result.failed
+    # They reach the edge of the workspace, where the distal links align: a singular
+    # configuration before the loop stops closing.
+    assert set(result.extra["failures"]) <= {"SINGULAR", "NO_ASSEMBLY"}
+    with pytest.raises(ConvergenceError, match="quadrature nodes of the Galerkin system"):
+        propagate(problem, "galerkin", order=1, solver=LOOSE)

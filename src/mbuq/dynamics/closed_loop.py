@@ -27,7 +27,10 @@ M_r(v), N_r(v, v̇) of :mod:`mbuq.dynamics.reduced`; the state also carries the
 dependent coordinates u (the plant's, and the controller's when its parameters differ),
 integrated with u̇ = A v̇ and put back on Φ(u, v; s) = 0 by Newton's method at every
 evaluation. They only keep Newton on its assembly branch along the motion: the values
-used are always the assembled ones.
+used are always the assembled ones. A sample whose chain cannot be assembled at some
+evaluation (its plant drifted where the loop does not close, or to a singular
+configuration) is *lost* from that time on: its state is frozen, the others go on, and
+:func:`simulate` reports it (``lost_at``) or refuses the batch (``strict``).
 """
 
 from __future__ import annotations
@@ -38,7 +41,8 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 from ..errors import ConvergenceError
-from .reduced import ReducedDynamics
+from ..status import Status
+from .reduced import ReducedDynamics, solve_or_nan
 
 __all__ = ["ClosedLoopMotion", "ClosedLoopSystem", "simulate", "SOLVER"]
 
@@ -83,6 +87,11 @@ class ClosedLoopMotion:
     #: their errors ``error_u``, ``error_z`` against the nominal chain on the desired
     #: motion, each ``(B, n_t, ·)``.
     dependent: dict | None = None
+    #: Closed chains: the time (s) from which each sample's chain could not be assembled
+    #: or was singular (inf: never), ``(B,)``; its values are NaN from there on.
+    lost_at: np.ndarray | None = None
+    #: Closed chains: why (:class:`~mbuq.status.Status` codes; 0 where not lost).
+    lost_status: np.ndarray | None = None
 
     def levels(self) -> dict:
         """``{"position", "velocity", "error", "force"}`` arrays, shape ``(B, n_t, n)``:
@@ -128,6 +137,9 @@ class ClosedLoopSystem:
         self.plant_u = slice(base, base + k)
         self.controller_u = slice(base + k, base + (k if self.same else 2 * k))
         self.n_state = self.controller_u.stop
+        #: Closed chains: when each sample was lost (inf: not lost), and why (a Status).
+        self.lost_at = np.full(self.batch, np.inf)
+        self.lost_status = np.zeros(self.batch, dtype=np.int8)
 
     @property
     def batch(self) -> int:
@@ -141,13 +153,23 @@ class ClosedLoopSystem:
         y0[:, self.n: 2 * self.n] = desired[1]
         if self.reduced is not None:
             v0, reduced = y0[:, : self.n], self.reduced
-            where = f"at the start, t={self.spec.start:g} s"
-            y0[:, self.plant_u] = reduced.positions(v0, reduced.guess(self.plant), self.plant,
-                                                    where)
+            u, ok = reduced.positions(v0, reduced.guess(self.plant), self.plant, strict=False)
+            y0[:, self.plant_u] = u
             if not self.same:
-                y0[:, self.controller_u] = reduced.positions(
-                    v0, reduced.guess(self.controller), self.controller, where)
+                u, ok_c = reduced.positions(v0, reduced.guess(self.controller), self.controller,
+                                            strict=False)
+                y0[:, self.controller_u] = u
+                ok &= ok_c
+            self._lose(self.spec.start, ~ok, Status.NO_ASSEMBLY)
+            y0[~ok] = 0.0  # frozen: never integrated
         return y0
+
+    def _lose(self, t: float, rows: np.ndarray, status: Status) -> None:
+        """Mark the samples ``rows`` (a mask) lost at ``t`` with ``status`` unless they
+        already are."""
+        fresh = rows & ~np.isfinite(self.lost_at)
+        self.lost_at[fresh] = float(t)
+        self.lost_status[fresh] = status
 
     def outer_loop(self, desired, q, qd, z):
         """e, ė and q̈_d - w for states of any batch shape (desired broadcasts)."""
@@ -182,24 +204,37 @@ class ClosedLoopSystem:
             rhs = np.einsum("bij,bj->bi", mass_p, accel)
         else:
             rhs = np.einsum("bij,bj->bi", mass_c, accel) + bias_c - bias_p
-        qdd = np.linalg.solve(mass_p, rhs[..., None])[..., 0]
+        if self.reduced is None:
+            qdd = np.linalg.solve(mass_p, rhs[..., None])[..., 0]
+        else:
+            qdd = solve_or_nan(mass_p, rhs)
+            # M_r singular away from a singular configuration: no inertia in some direction.
+            self._lose(t, ~np.all(np.isfinite(qdd), axis=-1), Status.NON_PHYSICAL)
         out[:, :n] = qd
         out[:, n: 2 * n] = qdd
         if self.integral:
             out[:, 2 * n: 3 * n] = e
+        if self.reduced is not None:
+            out[np.isfinite(self.lost_at)] = 0.0  # lost samples stay where they were lost
         return out
 
     def _reduced(self, t, y, v, vd, out) -> tuple:
         """M_r, N_r of the plant and the controller at the states ``y``; writes the
         dependent coordinates' rates into ``out``."""
-        reduced, where = self.reduced, f"at t={float(t):.6g} s"
-        u = reduced.positions(v, y[:, self.plant_u], self.plant, where)
-        mass_p, bias_p, out[:, self.plant_u], _, _ = reduced.reduce(v, vd, u, self.plant)
-        if self.same:
-            return mass_p, bias_p, None, None
-        u = reduced.positions(v, y[:, self.controller_u], self.controller, where)
-        mass_c, bias_c, out[:, self.controller_u], _, _ = reduced.reduce(v, vd, u,
-                                                                        self.controller)
+        reduced = self.reduced
+        u, ok = reduced.positions(v, y[:, self.plant_u], self.plant, strict=False)
+        mass_p, bias_p, out[:, self.plant_u], _, _, singular = reduced.reduce(v, vd, u,
+                                                                              self.plant)
+        mass_c = bias_c = None
+        if not self.same:
+            u, ok_c = reduced.positions(v, y[:, self.controller_u], self.controller,
+                                        strict=False)
+            mass_c, bias_c, out[:, self.controller_u], _, _, singular_c = reduced.reduce(
+                v, vd, u, self.controller)
+            ok &= ok_c
+            singular |= singular_c
+        self._lose(t, ~ok, Status.NO_ASSEMBLY)
+        self._lose(t, singular, Status.SINGULAR)
         return mass_p, bias_p, mass_c, bias_c
 
     def outputs(self, times, states: np.ndarray, controller=None) -> dict:
@@ -221,42 +256,61 @@ class ClosedLoopSystem:
         mass = self.model.mass.numpy(q, controller)
         force = np.einsum("...ij,...j->...i", mass, accel) + self.model.bias.numpy(q, qd,
                                                                                     controller)
-        return {"q": q, "qd": qd, "error": e, "error_rate": ed, "integral": z, "force": force}
+        out = {"q": q, "qd": qd, "error": e, "error_rate": ed, "integral": z, "force": force}
+        if self.problem.outputs:
+            plant = self.plant[:, None, :] if states.ndim == 3 else self.plant
+            none = np.zeros(q.shape[:-1] + (0,))
+            out["dependent"] = self.dependent_levels(times, none, none, q, qd, plant)
+        return out
 
     def _closed_outputs(self, times, states, controller, v, vd, z, e, ed, accel) -> dict:
         """:meth:`outputs` of a closed chain: the forces from the controller's reduced
         dynamics, and the dependent coordinates and outputs of the plant."""
-        reduced, kernels = self.reduced, self.problem.kernels
+        reduced = self.reduced
         plant = self.plant[:, None, :] if states.ndim == 3 else self.plant
-        u = reduced.positions(v, states[..., self.plant_u], plant, "at the output times")
-        _, _, ud, q, qd = reduced.reduce(v, vd, u, plant)
-        if self.same:
-            mass, bias = reduced.reduce(v, vd, u, plant)[:2]
-        else:
-            u_c = reduced.positions(v, states[..., self.controller_u], controller,
-                                    "at the output times")
+        u, _ = reduced.positions(v, states[..., self.plant_u], plant, strict=False)
+        mass, bias, ud, q, qd, _ = reduced.reduce(v, vd, u, plant)
+        if not self.same:
+            u_c, _ = reduced.positions(v, states[..., self.controller_u], controller,
+                                       strict=False)
             mass, bias = reduced.reduce(v, vd, u_c, controller)[:2]
         force = np.einsum("...ij,...j->...i", mass, accel) + bias
         out = {"q": v, "qd": vd, "error": e, "error_rate": ed, "integral": z, "force": force}
-        positions = kernels.psi.numpy(q, plant)
-        velocities = np.einsum("...oi,...i->...o", kernels.psi_q.numpy(q, plant), qd)
-        desired_u, desired_z = self.desired_dependent(times)
-        out["dependent"] = {"u": u, "ud": ud, "z": positions, "zd": velocities,
-                            "error_u": desired_u - u, "error_z": desired_z - positions}
+        out["dependent"] = self.dependent_levels(times, u, ud, q, qd, plant)
         return out
+
+    def dependent_levels(self, times, u, ud, q, qd, plant) -> dict:
+        """The dependent coordinates ``u``, ``ud`` (none for an open chain), the outputs and
+        their errors against :meth:`desired_dependent`, at states ``q``, ``qd`` (all
+        coordinates) of the plant ``plant``; arrays ``(..., n_t, ·)``."""
+        kernels = self.problem.kernels
+        if self.problem.outputs:
+            positions = kernels.psi.numpy(q, plant)
+            velocities = np.einsum("...oi,...i->...o", kernels.psi_q.numpy(q, plant), qd)
+        else:
+            positions = velocities = np.zeros(q.shape[:-1] + (0,))
+        desired_u, desired_z = self.desired_dependent(times)
+        return {"u": u, "ud": ud, "z": positions, "zd": velocities,
+                "error_u": desired_u - u, "error_z": desired_z - positions}
 
     def desired_dependent(self, times) -> tuple:
         """The dependent coordinates and outputs of the nominal chain on the desired motion,
         ``(n_t, k)`` and ``(n_t, n_o)``: what the errors of a closed chain's dependent
-        coordinates and outputs are measured against."""
+        coordinates and of any chain's outputs are measured against."""
         nominal = self.problem.nominal_parameters
         v_d = self.model.desired(times)[:, 0]
-        u_d = self.reduced.along(v_d, nominal, times)
-        q_d = self.reduced.assemble(u_d, v_d)
-        return u_d, self.problem.kernels.psi.numpy(q_d, nominal)
+        if self.reduced is None:
+            u_d, q_d = np.zeros((len(times), 0)), v_d
+        else:
+            u_d = self.reduced.along(v_d, nominal, times)
+            q_d = self.reduced.assemble(u_d, v_d)
+        z_d = self.problem.kernels.psi.numpy(q_d, nominal) if self.problem.outputs else \
+            np.zeros((len(times), 0))
+        return u_d, z_d
 
 
-def simulate(problem, plant, controller=None, *, times=None, solver=None) -> ClosedLoopMotion:
+def simulate(problem, plant, controller=None, *, times=None, solver=None,
+             strict: bool = True) -> ClosedLoopMotion:
     """Integrate the closed loop for a batch of plant parameter sets.
 
     Parameters
@@ -272,11 +326,20 @@ def simulate(problem, plant, controller=None, *, times=None, solver=None) -> Clo
     solver : dict, optional
         Overrides of :data:`SOLVER` (``method``, ``rtol``, ``atol``, and any
         other ``solve_ivp`` option).
+    strict : bool
+        Closed chains: whether a sample that cannot be assembled somewhere is an error
+        (else it is reported in ``lost_at``, NaN from there on).
 
     Returns
     -------
     ClosedLoopMotion
         Arrays of shape ``(B, n_t, n)``.
+
+    Raises
+    ------
+    ConvergenceError
+        The integration fails, or (``strict``) some sample's closed chain cannot be
+        assembled along its motion.
     """
     loop = ClosedLoopSystem(problem, plant, controller)
     times = problem.control.time if times is None else np.asarray(times, dtype=float)
@@ -294,6 +357,24 @@ def simulate(problem, plant, controller=None, *, times=None, solver=None) -> Clo
                                f"({sol.message}); solver settings {settings}")
     states = sol.y.reshape(batch, n_state, times.size).transpose(0, 2, 1)
     out = loop.outputs(times, states)
+    lost_at = None
+    if loop.reduced is not None:
+        lost_at = loop.lost_at.copy()
+        lost = np.isfinite(lost_at)
+        if strict and np.any(lost):
+            first = int(np.argmin(lost_at))
+            raise ConvergenceError(
+                f"problem {problem.name!r}: the closed chain of {int(lost.sum())} of {batch} "
+                f"sample(s) cannot be assembled along its motion (the first at "
+                f"t={lost_at[first]:.6g} s, sample {first}: "
+                f"{Status(int(loop.lost_status[first])).reason})")
+        after = times[None, :] >= lost_at[:, None]                          # (B, n_t)
+        for key in ("q", "qd", "error", "error_rate", "integral", "force"):
+            if out[key] is not None:
+                out[key][after] = np.nan
+        for values in out["dependent"].values():
+            values[after] = np.nan
     return ClosedLoopMotion(times, out["q"], out["qd"], out["error"], out["error_rate"],
                             out["integral"], out["force"], int(sol.nfev), settings,
-                            out.get("dependent"))
+                            out.get("dependent"), lost_at,
+                            None if lost_at is None else loop.lost_status.copy())

@@ -27,7 +27,8 @@ import numpy as np
 
 from ..errors import ConvergenceError
 
-__all__ = ["ReducedDynamics", "NEWTON_TOL", "NEWTON_ITERATIONS"]
+__all__ = ["ReducedDynamics", "NEWTON_TOL", "NEWTON_ITERATIONS", "SINGULAR_CONDITIONING",
+           "solve_or_nan"]
 
 #: Newton's last step on the dependent coordinates: ``|Δu| ≤ tol · max(1, |u|)``. Newton
 #: converges quadratically, so the error after that step is of the order of its square
@@ -35,6 +36,10 @@ __all__ = ["ReducedDynamics", "NEWTON_TOL", "NEWTON_ITERATIONS"]
 NEWTON_TOL = 1e-9
 #: Newton iterations per assembly (from a nearby iterate it converges in 2–3).
 NEWTON_ITERATIONS = 50
+#: Scaled conditioning σ_min(Φ_u)/σ_max(Φ_q) below which a state is at a singular
+#: configuration (the kinematic solver's threshold of a singular passage): there the
+#: dependent velocities, M_r and the integrator's steps all blow up.
+SINGULAR_CONDITIONING = 1e-6
 
 
 class ReducedDynamics:
@@ -67,54 +72,69 @@ class ReducedDynamics:
         return self.kernels.guess.numpy(parameters)
 
     def positions(self, v: np.ndarray, u: np.ndarray, parameters: np.ndarray,
-                  where: str = "") -> np.ndarray:
+                  where: str = "", strict: bool = True):
         """u with Φ(u, v; s) = 0 by Newton's method from ``u``, ``(..., k)``.
+
+        With ``strict=False`` returns ``(u, assembled)``: NaN rows and False where Newton
+        did not converge (``assembled`` of the batch shape).
 
         Raises
         ------
         ConvergenceError
-            When some sample does not converge (lost assembly, a singular configuration);
-            ``where`` says when (e.g. ``"at t=0.3 s"``).
+            ``strict`` only, when some state does not converge (lost assembly, a
+            singular configuration); ``where`` says when (e.g. ``"at t=0.3 s"``).
         """
         u = np.array(np.broadcast_to(u, np.broadcast_shapes(u.shape, v.shape[:-1] + (self.k,))),
                      dtype=float)
+        done = np.zeros(u.shape[:-1], dtype=bool)
         for _ in range(NEWTON_ITERATIONS):
             q = self.assemble(u, v)
             residual = self.kernels.phi.numpy(q, parameters)
             jac_u = self.kernels.phi_u.numpy(q, parameters)
-            with np.errstate(all="ignore"):
-                try:
-                    step = np.linalg.solve(jac_u, -residual[..., None])[..., 0]
-                except np.linalg.LinAlgError:
-                    step = np.full_like(u, np.nan)
+            step = solve_or_nan(jac_u, -residual)
+            step = np.where(done[..., None], 0.0, step)
             u = u + step
-            if not np.all(np.isfinite(u)):
+            with np.errstate(invalid="ignore"):
+                small = np.all(np.abs(step) <= NEWTON_TOL * np.maximum(1.0, np.abs(u)), axis=-1)
+            done |= small & np.all(np.isfinite(u), axis=-1)
+            if np.all(done | ~np.all(np.isfinite(u), axis=-1)):
                 break
-            if np.all(np.abs(step) <= NEWTON_TOL * np.maximum(1.0, np.abs(u))):
-                return u
-        bad = ~np.all(np.isfinite(u), axis=-1)
-        raise ConvergenceError(
-            f"problem {self.problem.name!r}: the closed chain cannot be assembled {where} "
-            f"({int(bad.sum()) or 'some'} of {int(np.prod(u.shape[:-1]))} states): the "
-            "constraints have no solution near the last one, or Φ_u is singular there "
-            "(a singular configuration)")
+        if strict and not np.all(done):
+            raise ConvergenceError(
+                f"problem {self.problem.name!r}: the closed chain cannot be assembled {where} "
+                f"({int(np.sum(~done))} of {done.size} states): the constraints have no "
+                "solution near the last one, or Φ_u is singular there (a singular "
+                "configuration)")
+        if strict:
+            return u
+        return np.where(done[..., None], u, np.nan), done
 
     def reduce(self, v, vd, u, parameters) -> tuple:
-        """M_r, N_r, the dependent velocities u̇ and the full q, q̇ at assembled states.
+        """M_r, N_r, the dependent velocities u̇, the full q, q̇ and whether the state is
+        singular, at assembled states.
 
         Returns
         -------
-        (M_r, N_r, ud, q, qd)
-            Shapes ``(..., r, r)``, ``(..., r)``, ``(..., k)``, ``(..., n)``, ``(..., n)``.
+        (M_r, N_r, ud, q, qd, singular)
+            Shapes ``(..., r, r)``, ``(..., r)``, ``(..., k)``, ``(..., n)``, ``(..., n)``,
+            ``(...)``: ``singular`` where σ_min(Φ_u)/σ_max(Φ_q) is below
+            :data:`SINGULAR_CONDITIONING` (a singular configuration) or not finite.
         """
         q = self.assemble(u, v)
         jac_u = self.kernels.phi_u.numpy(q, parameters)                     # (..., k, k)
         jac_v = self.kernels.phi_v.numpy(q, parameters)                     # (..., k, r)
-        a = -np.linalg.solve(jac_u, jac_v)                                  # (..., k, r)
+        full = np.concatenate([jac_u, jac_v], axis=-1)
+        finite = np.all(np.isfinite(full), axis=(-1, -2))
+        singular = np.ones(finite.shape, dtype=bool)
+        if np.any(finite):
+            smallest = np.linalg.svd(jac_u[finite], compute_uv=False)[..., -1]
+            largest = np.linalg.svd(full[finite], compute_uv=False)[..., 0]
+            singular[finite] = ~(smallest > SINGULAR_CONDITIONING * largest)
+        a = -_solve_matrix_or_nan(jac_u, jac_v)                             # (..., k, r)
         ud = np.einsum("...kr,...r->...k", a, vd)
         qd = self.assemble(ud, vd)
         gamma = self.kernels.gamma.numpy(q, qd, parameters)                 # (..., k)
-        c = -np.linalg.solve(jac_u, gamma[..., None])[..., 0]
+        c = -solve_or_nan(jac_u, gamma)
         shape = a.shape[:-2]
         basis = np.zeros(shape + (self.n, self.r))
         basis[..., self.u_index, :] = a
@@ -126,24 +146,35 @@ class ReducedDynamics:
         basis_t = np.swapaxes(basis, -1, -2)
         mass_r = basis_t @ mass @ basis
         bias_r = (basis_t @ (mass @ offset[..., None] + bias[..., None]))[..., 0]
-        return mass_r, bias_r, ud, q, qd
-
-    def accelerations(self, v, vd, vdd, u, parameters) -> np.ndarray:
-        """ü = A v̈ + c at assembled states, ``(..., k)``."""
-        q = self.assemble(u, v)
-        jac_u = self.kernels.phi_u.numpy(q, parameters)
-        jac_v = self.kernels.phi_v.numpy(q, parameters)
-        ud = -np.linalg.solve(jac_u, np.einsum("...kr,...r->...k", jac_v, vd)[..., None])[..., 0]
-        gamma = self.kernels.gamma.numpy(q, self.assemble(ud, vd), parameters)
-        rhs = gamma + np.einsum("...kr,...r->...k", jac_v, vdd)
-        return -np.linalg.solve(jac_u, rhs[..., None])[..., 0]
+        return mass_r, bias_r, ud, q, qd, singular
 
     def along(self, v: np.ndarray, parameters: np.ndarray, times: np.ndarray) -> np.ndarray:
         """u along a motion v(t) ``(n_t, ..., r)`` of one set of parameters: Newton at each
         time from the previous time's u (the first from the file's guess), ``(n_t, ..., k)``."""
         u = self.guess(parameters)
         out = np.empty(v.shape[:-1] + (self.k,))
+        shown = ", ".join(f"{n}={x:.6g}" for n, x in zip(self.problem.parameter_names,
+                                                         np.atleast_1d(parameters)))
         for j, t in enumerate(times):
-            u = self.positions(v[j], u, parameters, where=f"at t={t:.6g} s")
+            u = self.positions(v[j], u, parameters,
+                               where=f"at t={t:.6g} s of the desired motion ({shown})")
             out[j] = u
         return out
+
+
+def solve_or_nan(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """a x = b for stacks ``(..., k, k)``, ``(..., k)``; NaN where ``a`` is exactly
+    singular (where LAPACK would refuse the whole stack)."""
+    return _solve_matrix_or_nan(a, b[..., None])[..., 0]
+
+
+def _solve_matrix_or_nan(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """a X = B for stacks ``(..., k, k)``, ``(..., k, m)``; NaN where ``a`` is exactly
+    singular."""
+    with np.errstate(all="ignore"):
+        try:
+            return np.linalg.solve(a, b)
+        except np.linalg.LinAlgError:
+            singular = np.linalg.det(a) == 0
+            safe = np.where(singular[..., None, None], np.eye(a.shape[-1]), a)
+            return np.where(singular[..., None, None], np.nan, np.linalg.solve(safe, b))

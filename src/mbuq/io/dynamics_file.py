@@ -176,13 +176,15 @@ def bodies(loader) -> tuple:
 
 
 def _gravity(loader, value, dimension: int) -> list:
+    """g: numbers or expressions of parameters (an uncertain g, an incline's angle)."""
     if value is None:
         return [sympy.Integer(0)] * dimension
     if not isinstance(value, list) or len(value) != dimension:
         raise loader.err("dynamics.gravity", value, f"expected a list of {dimension} numbers "
-                         f"(m/s²), as many as the bodies' com components")
-    return [sympy.Float(loader.constant(f"dynamics.gravity[{i}]", g))
-            for i, g in enumerate(value)]
+                         f"or expressions of parameters (m/s²), as many as the bodies' com "
+                         "components")
+    return [expression(loader, f"dynamics.gravity[{i}]", g, ("parameters",), False,
+                       "gravity") for i, g in enumerate(value)]
 
 
 def _rotation(loader, key: str, value, geometric) -> sympy.Matrix:
@@ -243,3 +245,6 @@ def _check_rotations(loader, found, parameters) -> None:
             raise loader.err(f"bodies.{body.name}.rotation", None,
                              f"not a rotation matrix: RᵀR differs from the identity by "
                              f"{error:.3g} at a sample configuration")
+        if float(sympy.Matrix(rotation).det()) < 0:
+            raise loader.err(f"bodies.{body.name}.rotation", None,
+                             "a reflection (det R = -1), not a rotation")

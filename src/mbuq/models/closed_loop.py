@@ -35,7 +35,7 @@ from functools import cached_property
 import numpy as np
 
 from ..dynamics import inverse_dynamics, mass_positive_definite, plant_motion, simulate
-from ..dynamics.closed_loop import SOLVER, ClosedLoopSystem
+from ..dynamics.closed_loop import SOLVER, ClosedLoopMotion, ClosedLoopSystem
 from ..dynamics.reduced import ReducedDynamics
 from ..engine.model import Model, Solution, register_model
 from ..errors import OptionError
@@ -106,9 +106,10 @@ class ComputedTorqueLoop(Model):
                  "motion": self.motion or "integrate"}
         extra["solver"] = {k: v for k, v in self.solver.items()
                            if isinstance(v, (str, int, float, bool))}
-        if self.closed:
+        others = list(self.quantities[len(self.problem.driven_names):])
+        if others:
             # Only the actuators have driving forces.
-            extra["omitted"] = {"force": list(self.quantities[len(self.problem.driven_names):])}
+            extra["omitted"] = {"force": others}
         return extra
 
     def prepare(self) -> None:
@@ -166,12 +167,8 @@ class ComputedTorqueLoop(Model):
             part = status[:, assembled]
             part[~good] = Status.NON_PHYSICAL
             status[:, assembled] = part
-        # A sample that fails somewhere on the motion is not integrated at all: it fails at
-        # every time, with the status of its first failure.
-        bad = ~np.all(status == Status.OK, axis=0)
-        if np.any(bad):
-            first = np.argmax(status != Status.OK, axis=0)
-            status[:, bad] = status[first[bad], np.flatnonzero(bad)]
+        # A sample that fails somewhere on the motion is not integrated at all (its values
+        # are NaN throughout); its statuses say where it fails first.
         return status
 
     def describe(self, x) -> list:
@@ -191,13 +188,23 @@ class ComputedTorqueLoop(Model):
         if np.any(good):
             if self.motion == "closed-form":
                 exact = plant_motion(problem)
-                levels = {"position": exact["q"].T[..., None], "velocity": exact["qd"].T[..., None],
-                          "error": exact["error"].T[..., None],
-                          "force": np.transpose(inverse_dynamics(problem, parameters[good], exact),
-                                                (2, 1, 0))}
+                forces = inverse_dynamics(problem, parameters[good], exact)      # (B, n_t, n)
+                motion = ClosedLoopMotion(
+                    self.times, *(np.broadcast_to(exact[k], forces.shape).copy()
+                                  for k in ("q", "qd", "error", "error")), None, forces,
+                    dependent=self._outputs_along(exact, parameters[good]))
+                levels = {level: np.transpose(v, (2, 1, 0))
+                          for level, v in motion.levels().items()}
             else:
-                loop = simulate(problem, parameters[good], self.controller, solver=self.solver)
+                loop = simulate(problem, parameters[good], self.controller, solver=self.solver,
+                                strict=False)
                 levels = {level: np.transpose(v, (2, 1, 0)) for level, v in loop.levels().items()}
+                if loop.lost_at is not None:
+                    # A plant driven where its chain does not close: failed from there on.
+                    lost = self.times[:, None] >= loop.lost_at[None, :]            # (n_t, B_g)
+                    part = status[:, good]
+                    part[lost] = np.broadcast_to(loop.lost_status[None, :], lost.shape)[lost]
+                    status[:, good] = part
             for level in self.levels:
                 values[level][..., good] = levels[level]
         return Solution(values, status)
@@ -212,9 +219,31 @@ class ComputedTorqueLoop(Model):
                             for level, key in (("position", "q"), ("velocity", "qd"),
                                                ("error", "error"))}
             coefficients["force"] = plant_forces_pc(problem, setup.basis, exact)
+            if problem.outputs:
+                # The outputs along the exact motion, projected on the engine's grid.
+                at_nodes = self._outputs_along(exact, problem.parameter_values(setup.points.T))
+                for level, key in (("position", "z"), ("velocity", "zd"), ("error", "error_z")):
+                    projected = np.tensordot(setup.projector, at_nodes[key], axes=(1, 0))
+                    coefficients[level] = np.concatenate([coefficients[level], projected], -1)
+                blank = np.full(coefficients["force"].shape[:-1] + (len(problem.outputs),),
+                                np.nan)
+                coefficients["force"] = np.concatenate([coefficients["force"], blank], -1)
             return coefficients, {"motion": motion}
         coefficients, info = galerkin_states(problem, setup, self.controller, self.solver)
         return coefficients, {"motion": motion, **info}
+
+
+    def _outputs_along(self, exact: dict, parameters: np.ndarray) -> dict | None:
+        """An open chain's outputs along its exact (plant-setting) motion, per parameter set
+        ``(B, m)``: :meth:`~mbuq.dynamics.ClosedLoopSystem.dependent_levels` arrays
+        ``(B, n_t, ·)``, or None without outputs."""
+        if not self.problem.outputs:
+            return None
+        shape = (parameters.shape[0],) + exact["q"].shape
+        q, qd = np.broadcast_to(exact["q"], shape), np.broadcast_to(exact["qd"], shape)
+        none = np.zeros(shape[:-1] + (0,))
+        loop = ClosedLoopSystem(self.problem, parameters)
+        return loop.dependent_levels(self.times, none, none, q, qd, parameters[:, None, :])
 
 
 def _deterministic(values: np.ndarray, n_terms: int) -> np.ndarray:

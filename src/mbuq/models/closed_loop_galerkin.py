@@ -114,12 +114,18 @@ def galerkin_states(problem, setup, controller, settings: dict) -> tuple:
 
     def rhs(t, y):
         values = design @ y.reshape(n_terms, n_state)
-        return (projector @ loop.derivative(t, values)).reshape(-1)
+        derivative = loop.derivative(t, values)
+        if np.any(np.isfinite(loop.lost_at)):
+            raise _lost(problem, setup, loop)  # the expansion has no meaning from here on
+        return (projector @ derivative).reshape(-1)
 
     sol = solve_ivp(rhs, (spec.start, spec.stop), y0.reshape(-1), t_eval=times, **settings)
     if not sol.success:
         raise ConvergenceError(f"problem {problem.name!r}: Galerkin system integration failed "
                                f"({sol.message}); solver settings {settings}")
+    if np.any(np.isfinite(loop.lost_at)):
+        raise _lost(problem, setup, loop)
+
     states = sol.y.reshape(n_terms, n_state, times.size).transpose(0, 2, 1)  # (P, n_t, ns)
     n = loop.n
     desired = problem.dynamics_model.desired(times)
@@ -130,7 +136,7 @@ def galerkin_states(problem, setup, controller, settings: dict) -> tuple:
     ctrl = plant[:, None, :] if controller is None else controller
     outputs = loop.outputs(times, at_nodes, ctrl)
     info = {"nfev": int(sol.nfev), "unknowns": n_terms * n_state}
-    if loop.reduced is not None:
+    if "dependent" in outputs:
         motion = ClosedLoopMotion(times, outputs["q"], outputs["qd"], outputs["error"],
                                   outputs["error_rate"], outputs["integral"], outputs["force"],
                                   dependent=outputs["dependent"])
@@ -144,3 +150,18 @@ def galerkin_states(problem, setup, controller, settings: dict) -> tuple:
         "force": np.tensordot(projector, forces, axes=(1, 0)),
     }
     return coefficients, info
+
+
+def _lost(problem, setup, loop) -> ConvergenceError:
+    """The error of a Galerkin state system whose closed chain could not be assembled at
+    some quadrature node."""
+    lost = np.isfinite(loop.lost_at)
+    first = int(np.argmin(loop.lost_at))
+    point = ", ".join(f"{n}={v:.6g}" for n, v in
+                      zip(problem.random_variable_names, setup.points[:, first]))
+    return ConvergenceError(
+        f"problem {problem.name!r}: the closed chain cannot be assembled at "
+        f"{int(lost.sum())} of {lost.size} quadrature nodes of the Galerkin system (the "
+        f"first at t={loop.lost_at[first]:.6g} s, {point}): a polynomial chaos expansion "
+        "needs the closed loop to exist everywhere in the support; use Monte Carlo with "
+        "drop_failed, or narrower distributions")
