@@ -579,6 +579,7 @@ def test_reference_assembly_limit():
                           [[True, False], [True, True]])
 
 
+@pytest.mark.slow  # seconds: Monte Carlo of chains that stop assembling
 def test_unassembled_samples_fail_monte_carlo(short, short_failure):
     limit = shortest_b1()
     assert re.match(r"Monte Carlo: \d+ of the first 40 samples failed", short_failure)
@@ -598,6 +599,7 @@ def test_failing_samples_are_reported_where_they_fail(short_failure):
         assert not assembles(b1, [t])[0], (b1, t)
 
 
+@pytest.mark.slow  # near the workspace's edge the integrator takes small steps
 def test_unassembled_samples_stop_galerkin(short):
     """A PCE needs the model on the whole support: galerkin refuses, naming the range."""
     with pytest.raises(ConvergenceError, match=r"b1 in \[0\.1, 0\.1676\) \(33\.8 % of its "
@@ -612,6 +614,7 @@ def test_simulate_refuses_a_chain_that_cannot_assemble(short):
         simulate(short, s, short.nominal_parameters, solver=LOOSE)
 
 
+@pytest.mark.slow  # near the workspace's edge the integrator takes small steps
 def test_samples_failing_during_integration_are_dropped():
     """b1 >= 0.168 m assembles along the desired motion, but the nominal controller's
     plants with b1 below ~0.185 m stray to where their loop cannot close (t ~ 0.41 s)."""
