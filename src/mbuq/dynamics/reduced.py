@@ -123,13 +123,9 @@ class ReducedDynamics:
         q = self.assemble(u, v)
         jac_u = self.kernels.phi_u.numpy(q, parameters)                     # (..., k, k)
         jac_v = self.kernels.phi_v.numpy(q, parameters)                     # (..., k, r)
-        full = np.concatenate([jac_u, jac_v], axis=-1)
-        finite = np.all(np.isfinite(full), axis=(-1, -2))
-        singular = np.ones(finite.shape, dtype=bool)
-        if np.any(finite):
-            smallest = np.linalg.svd(jac_u[finite], compute_uv=False)[..., -1]
-            largest = np.linalg.svd(full[finite], compute_uv=False)[..., 0]
-            singular[finite] = ~(smallest > SINGULAR_CONDITIONING * largest)
+        with np.errstate(invalid="ignore"):
+            singular = ~(_conditioning(jac_u, np.concatenate([jac_u, jac_v], axis=-1))
+                         > SINGULAR_CONDITIONING)
         a = -_solve_matrix_or_nan(jac_u, jac_v)                             # (..., k, r)
         ud = np.einsum("...kr,...r->...k", a, vd)
         qd = self.assemble(ud, vd)
@@ -178,3 +174,31 @@ def _solve_matrix_or_nan(a: np.ndarray, b: np.ndarray) -> np.ndarray:
             singular = np.linalg.det(a) == 0
             safe = np.where(singular[..., None, None], np.eye(a.shape[-1]), a)
             return np.where(singular[..., None, None], np.nan, np.linalg.solve(safe, b))
+
+
+def _largest_singular_value(a: np.ndarray) -> np.ndarray:
+    """σ_max of a stack of ``(..., 2, m)`` matrices: the square root of the larger
+    eigenvalue of the 2×2 Gram matrix a aᵀ, in closed form."""
+    p = np.einsum("...j,...j->...", a[..., 0, :], a[..., 0, :])
+    r = np.einsum("...j,...j->...", a[..., 1, :], a[..., 1, :])
+    q = np.einsum("...j,...j->...", a[..., 0, :], a[..., 1, :])
+    return np.sqrt(0.5 * (p + r) + np.sqrt(0.25 * (p - r) ** 2 + q**2))
+
+
+def _conditioning(jac_u: np.ndarray, full: np.ndarray) -> np.ndarray:
+    """σ_min(Φ_u)/σ_max(Φ_q) per state (NaN where not finite): in closed form for one or
+    two dependent coordinates (σ_min of a 2×2 matrix as |det| / σ_max, free of the
+    cancellation of the smaller eigenvalue), by SVD otherwise."""
+    k = jac_u.shape[-1]
+    if k == 1:
+        return np.abs(jac_u[..., 0, 0]) / np.linalg.norm(full[..., 0, :], axis=-1)
+    if k == 2:
+        det = jac_u[..., 0, 0] * jac_u[..., 1, 1] - jac_u[..., 0, 1] * jac_u[..., 1, 0]
+        smallest = np.abs(det) / _largest_singular_value(jac_u)
+        return smallest / _largest_singular_value(full)
+    finite = np.all(np.isfinite(full), axis=(-1, -2))
+    out = np.full(finite.shape, np.nan)
+    if np.any(finite):
+        smallest = np.linalg.svd(jac_u[finite], compute_uv=False)[..., -1]
+        out[finite] = smallest / np.linalg.svd(full[finite], compute_uv=False)[..., 0]
+    return out
