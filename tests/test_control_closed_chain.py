@@ -594,6 +594,7 @@ def test_unassembled_samples_fail_monte_carlo(short, short_failure):
             assert np.all(np.isfinite(q.mean)) and np.all(np.isfinite(q.std))
 
 
+@pytest.mark.slow  # seconds: the chain's failure is found by integrating
 def test_failing_samples_are_reported_where_they_fail(short_failure):
     for b1, t in named_samples(short_failure):
         assert not assembles(b1, [t])[0], (b1, t)
@@ -607,6 +608,7 @@ def test_unassembled_samples_stop_galerkin(short):
         propagate(short, "galerkin", order=1, solver=LOOSE)
 
 
+@pytest.mark.slow  # seconds: the chain's failure is found by integrating
 def test_simulate_refuses_a_chain_that_cannot_assemble(short):
     s = short.parameter_values(np.array([[0.1, 0.4]]))
     with pytest.raises(ConvergenceError, match=r"the closed chain of 1 of 1 sample\(s\) cannot "

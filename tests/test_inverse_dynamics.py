@@ -796,7 +796,8 @@ def test_spatial_reference_power_balance():
         close(f_psi * wpsi + f_alpha * wal, power, rtol=1e-12)
 
 
-@pytest.mark.parametrize("variant", sorted(INERTIAS))
+@pytest.mark.parametrize("variant", [pytest.param(v, marks=pytest.mark.slow) if v != "full"
+                                     else v for v in sorted(INERTIAS)])
 def test_spatial_body_against_euler_equations(variant):
     p = mbuq.loads(spatial_text(variant), source=f"spatial_{variant}.toml")
     m = np.array([2.0, 1.5, 2.5])

@@ -83,9 +83,9 @@ class ClosedLoopMotion:
     force: np.ndarray
     nfev: int = 0
     solver: dict = field(default_factory=dict)
-    #: Closed chains: ``u``, ``ud`` (dependent coordinates), ``z``, ``zd`` (outputs) and
-    #: their errors ``error_u``, ``error_z`` against the nominal chain on the desired
-    #: motion, each ``(B, n_t, ·)``.
+    #: Closed chains and chains with outputs: ``u``, ``ud`` (dependent coordinates; none
+    #: for an open chain), ``z``, ``zd`` (outputs) and their errors ``error_u``,
+    #: ``error_z`` against the nominal chain on the desired motion, each ``(B, n_t, ·)``.
     dependent: dict | None = None
     #: Closed chains: the time (s) from which each sample's chain could not be assembled
     #: or was singular (inf: never), ``(B,)``; its values are NaN from there on.
@@ -95,7 +95,7 @@ class ClosedLoopMotion:
 
     def levels(self) -> dict:
         """``{"position", "velocity", "error", "force"}`` arrays, shape ``(B, n_t, n)``:
-        the actuated coordinates, then (closed chains) the dependent ones and the outputs
+        the actuated coordinates, then the dependent ones (closed chains) and the outputs
         (NaN in ``force``, which only the actuated coordinates have)."""
         if self.dependent is None:
             return {"position": self.q, "velocity": self.qd, "error": self.error,

@@ -183,8 +183,8 @@ def _vector(loader, key: str, value, n: int, positive: bool = False,
     """A list of ``n`` numbers (or one number for all coordinates)."""
     items = value if isinstance(value, list) else [value] * n
     if isinstance(value, list) and len(value) != n:
-        raise loader.err(key, value, f"expected a list of {n} numbers (one per coordinate), "
-                                     f"got {len(value)}")
+        raise loader.err(key, value, f"expected a list of {n} numbers (one per actuated "
+                                     f"coordinate), got {len(value)}")
     out = np.array([loader.constant(key, v) for v in items], dtype=float)
     if positive and not np.all(out > 0):
         raise loader.err(key, value, "expected positive gains (the error dynamics "

@@ -58,7 +58,7 @@ class QuantitySet:
         names = tuple(problem.coordinate_names[i] for i in index) + tuple(problem.output_names)
         velocity = sm.velocity_output_names
         omitted = {"acceleration": velocity} if velocity else {}
-        if not getattr(problem, "has_dynamics", False):
+        if not problem.has_dynamics:
             return cls(names, index, len(problem.output_names), omitted)
         kinematic = names
         forces = problem.driven_names
@@ -80,14 +80,9 @@ class QuantitySet:
         return ("position", "velocity", "acceleration") + (
             ("force",) if self.forces else ()) + (("reaction",) if self.reactions else ())
 
-    @property
-    def n_kinematic(self) -> int:
-        """How many of :attr:`names` the kinematic levels report values for (the first)."""
-        return len(self.coordinate_index) + self.n_outputs
-
     def complete(self, values: dict, force=None, reaction=None, axis: int = 0) -> dict:
         """Every level of :attr:`levels` with all :attr:`names` along ``axis``: the
-        kinematic levels of ``values`` (:attr:`n_kinematic` entries along ``axis``), the
+        kinematic levels of ``values`` (the first names, along ``axis``), the
         driving forces ``force`` (every driven coordinate, declaration order) and the
         reactions ``reaction`` (every constraint), NaN where a level omits a name."""
         if not self.forces:
