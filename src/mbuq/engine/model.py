@@ -135,6 +135,13 @@ class Model:
         """Deterministic solves at random-variable values ``x`` of shape ``(n_random, B)``."""
         raise NotImplementedError
 
+    def check_support(self) -> None:
+        """Refuse, before a polynomial chaos expansion, random variables whose support
+        reaches where the model is undefined with a non-negligible probability (an
+        unbounded mass that goes negative); by default nothing is refused. The spectral
+        and intrusive methods call it before screening their nodes; Monte Carlo does not
+        (its samples there fail one by one)."""
+
     def screen(self, x: np.ndarray) -> Solution:
         """Whether the model exists at ``x`` (statuses); by default a full :meth:`solve`.
 

@@ -111,6 +111,7 @@ class SpectralSetup:
             When the model fails at a node, a corner or a probe, naming the values (for
             a sweep: the intervals of the variable where it fails).
         """
+        self.model.check_support()
         corners = self._corners()
         probes = Probes.of(self.basis.distributions, self.grid.nodes)
         checked = [self.points] + ([] if corners is None else [corners])

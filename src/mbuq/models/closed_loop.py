@@ -128,16 +128,14 @@ class ComputedTorqueLoop(Model):
         problem read as a kinematic one: its statuses screen the samples)."""
         return KinematicChain(self.problem)
 
+    def check_support(self) -> None:
+        """The plant's inertials stay physical but in the 1e-6 tails
+        (:func:`~mbuq.models.inertials.check_tails`)."""
+        check_tails(self.problem)
+
     def screen(self, x) -> Solution:
-        self._check_tails()
         x = np.asarray(x, dtype=float)
         return Solution(None, self._status(self.problem.parameter_values(x.T), x))
-
-    def _check_tails(self) -> None:
-        """:func:`~mbuq.models.inertials.check_tails`, once."""
-        if not getattr(self, "_tails_checked", False):
-            check_tails(self.problem)
-            self._tails_checked = True
 
     def _status(self, parameters, x) -> np.ndarray:
         """``(n_t, B)`` statuses: NON_PHYSICAL where M(q_d; s) is not positive definite, or

@@ -164,11 +164,11 @@ class KinematicChain(Model):
             status = np.where(physical[None, :], status, Status.NON_PHYSICAL).astype(np.int8)
         return Solution(values, status, {"q": q})
 
-    def screen(self, x) -> Solution:
-        if self.problem.has_dynamics and not getattr(self, "_tails_checked", False):
+    def check_support(self) -> None:
+        """The bodies' masses and inertias stay physical but in the 1e-6 tails
+        (:func:`~mbuq.models.inertials.check_tails`)."""
+        if self.problem.has_dynamics:
             check_tails(self.problem)
-            self._tails_checked = True
-        return self.solve(x)
 
     def describe(self, x) -> list:
         lines = super().describe(x)
