@@ -41,7 +41,7 @@ def expression(loader, key: str, value, allowed: tuple, time: bool, context: str
                        forbidden=loader.forbidden(allowed, time, context))
 
 
-def energies(loader, q: list, qd: list, parameters: list, kinetic_required: bool = True):
+def energies(loader, q: list, qd: list, parameters: list):
     """T, V and the bodies of a file: from ``[bodies]`` or from ``[dynamics]``.
 
     Parameters
@@ -51,13 +51,11 @@ def energies(loader, q: list, qd: list, parameters: list, kinetic_required: bool
         The coordinates and their velocity symbols (declared).
     parameters : list of mbuq.model.Parameter
         The file's parameters (a rotation matrix is checked at their nominal values).
-    kinetic_required : bool
-        Whether a file without ``[bodies]`` must give ``kinetic``.
 
     Returns
     -------
-    (sympy.Expr or None, sympy.Expr, tuple of Body)
-        ``kinetic`` is None when neither is given (and not required).
+    (sympy.Expr, sympy.Expr, tuple of Body)
+        T, V, and the bodies (empty when the energies are written out).
     """
     raw = loader.table("dynamics")
     extra = [k for k in raw if k not in DYNAMICS_KEYS]
@@ -81,10 +79,8 @@ def energies(loader, q: list, qd: list, parameters: list, kinetic_required: bool
                          "gravity acts on [bodies]; without them write its work into "
                          "'potential'")
     if "kinetic" not in raw:
-        if kinetic_required:
-            raise loader.err("dynamics", raw, "the kinetic energy 'kinetic' is required (or "
-                                              "a [bodies] section)")
-        return None, sympy.Integer(0), ()
+        raise loader.err("dynamics", raw, "the kinetic energy 'kinetic' is required (or a "
+                                          "[bodies] section)")
     kinetic = expression(loader, "dynamics.kinetic", raw["kinetic"],
                          ("coordinates", "velocities", "parameters"), False,
                          "the kinetic energy")

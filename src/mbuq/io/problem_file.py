@@ -303,8 +303,7 @@ class _Loader:
             return None
         q = [self.symbols[c.name] for c in coordinates]
         names = [c.name for c in coordinates]
-        kinetic, potential, bodies = energies(self, q, velocities, parameters,
-                                              kinetic_required=True)
+        kinetic, potential, bodies = energies(self, q, velocities, parameters)
         forces = generalized_forces(self, names)
         taken = {c.name: "[coordinates]" for c in coordinates}
         taken.update({e.name: "[outputs]" for e in outputs})
