@@ -29,7 +29,7 @@ def test_check_prints_problem_dof_jacobian_and_solution(capsys):
 
 #: Examples whose check integrates a six- or seven-axis closed loop (seconds each): in
 #: CI's `pytest -m slow` run.
-SLOW_CHECKS = ("panda_payload_ctc", "ur5_nominal_ctc")
+SLOW_CHECKS = ("panda_payload_ctc", "ur5_nominal_ctc", "fivebar_ctc")
 
 
 @pytest.mark.parametrize("path", [pytest.param(p, marks=pytest.mark.slow)

@@ -455,6 +455,7 @@ NOMINAL_QUANTITIES = tuple(("position", n) for n in ACTUATED + OUTPUTS) + \
     tuple(("force", n) for n in ACTUATED)
 
 
+@pytest.mark.slow  # seconds: the independent closed loop at 4³ points
 def test_nominal_galerkin_against_independent_quadrature(nominal, nominal_galerkin):
     """galerkin's moments against the 4-node-per-variable Gauss-Legendre moments of the
     closed loops integrated here (converged: 5 nodes change the std by 5e-10 relative).
