@@ -41,10 +41,10 @@ from ..engine.model import Model, Solution, register_model
 from ..errors import OptionError
 from ..status import Status
 from .closed_loop_galerkin import galerkin_states, plant_forces_pc
-from .inertials import TAIL_PROBABILITY, check_tails
+from .inertials import check_tails
 from .kinematic_chain import KinematicChain
 
-__all__ = ["ComputedTorqueLoop", "CONTROL_LEVELS", "TAIL_PROBABILITY"]
+__all__ = ["ComputedTorqueLoop", "CONTROL_LEVELS"]
 
 #: The levels of a control result, in order.
 CONTROL_LEVELS = ("position", "velocity", "error", "force")
