@@ -23,7 +23,8 @@ import sympy
 
 from .expressions import differentiate
 
-__all__ = ["Body", "body_energies", "axis_rotation", "inertial_matrix", "inertial_violations"]
+__all__ = ["Body", "body_energies", "axis_rotation", "inertial_matrix", "inertial_violations",
+           "principal_moments", "triangle_inequality", "TRIANGLE_TOLERANCE"]
 
 
 @dataclass(frozen=True)
@@ -109,6 +110,30 @@ def body_energies(bodies, gravity, q, qd) -> tuple:
 #: Relative tolerance of the inertia checks (rounding of moments that are exactly on the
 #: boundary, e.g. a thin rod's zero moment about its axis).
 INERTIA_TOL = 1e-12
+#: Relative slack of the triangle inequalities of principal moments: a thin plate
+#: (I3 = I1 + I2) lies on their boundary, and rounding must not make it unphysical.
+TRIANGLE_TOLERANCE = 1e-9
+
+
+def principal_moments(tensor: np.ndarray) -> tuple:
+    """Principal moments ``(..., 3)`` (ascending; 0 where not finite) and finiteness
+    ``(...)`` of inertia tensors ``(..., 3, 3)`` (kg m²)."""
+    finite = np.all(np.isfinite(tensor), axis=(-2, -1))
+    tensor = np.where(finite[..., None, None], tensor, 0.0)
+    # Scaled to unit size first: the signs and the triangle inequalities do not change,
+    # and huge entries (1e300) would not converge.
+    scale = np.max(np.abs(tensor), axis=(-2, -1))
+    scale = np.where(scale > 0, scale, 1.0)
+    return np.linalg.eigvalsh(tensor / scale[..., None, None]) * scale[..., None], finite
+
+
+def triangle_inequality(moments: np.ndarray) -> np.ndarray:
+    """Whether principal moments ``(..., 3)`` satisfy I_i <= I_j + I_k (the largest at most
+    half their sum), with :data:`TRIANGLE_TOLERANCE` of relative slack and an absolute one
+    at rounding level of their size."""
+    size = np.max(np.abs(moments), axis=-1)
+    return (2.0 * moments.max(axis=-1)
+            <= moments.sum(axis=-1) * (1.0 + TRIANGLE_TOLERANCE) + 1e-12 * size)
 
 
 def inertial_violations(bodies, values: np.ndarray, messages: bool = True) -> tuple:
@@ -142,9 +167,8 @@ def inertial_violations(bodies, values: np.ndarray, messages: bool = True) -> tu
             inertia = np.empty((size, 3, 3))
             for entry, (i, j) in zip(upper.T, _UPPER):
                 inertia[:, i, j] = inertia[:, j, i] = entry
-            finite = np.all(np.isfinite(upper), axis=1)
-            moments = np.full((size, 3), np.nan)
-            moments[finite] = np.linalg.eigvalsh(inertia[finite])
+            moments, finite = principal_moments(inertia)
+            moments[~finite] = np.nan
             column += 7
         else:
             moments = values[:, column + 1: column + 2]
@@ -153,8 +177,8 @@ def inertial_violations(bodies, values: np.ndarray, messages: bool = True) -> tu
             scale = INERTIA_TOL * np.maximum(np.max(np.abs(moments), axis=1), 1e-300)
             negative_mass = ~(mass >= 0)
             indefinite = ~np.all(moments >= -scale[:, None], axis=1) & ~negative_mass
-            triangle = (~(2 * np.max(moments, axis=1) <= np.sum(moments, axis=1) + scale)
-                        if body.spatial else np.zeros(size, dtype=bool))
+            triangle = (~triangle_inequality(moments) if body.spatial
+                        else np.zeros(size, dtype=bool))
         triangle &= ~negative_mass & ~indefinite
         bad |= negative_mass | indefinite | triangle
         if not messages:

@@ -33,12 +33,12 @@ from functools import cached_property
 import numpy as np
 import sympy
 
+from .bodies import principal_moments, triangle_inequality
 from .kernels import Kernel
 from .programs import Program
 from .robot_equations import ChainEquations
 
-__all__ = ["RobotSpec", "RobotKernels", "FRAME_AXES", "ORIENTATION_AXES", "STANDARD_GRAVITY",
-           "TRIANGLE_TOLERANCE"]
+__all__ = ["RobotSpec", "RobotKernels", "FRAME_AXES", "ORIENTATION_AXES", "STANDARD_GRAVITY"]
 
 #: Suffixes of a frame's position outputs (m, in the root link's frame).
 FRAME_AXES = ("x", "y", "z")
@@ -46,10 +46,9 @@ FRAME_AXES = ("x", "y", "z")
 ORIENTATION_AXES = ("roll", "pitch", "yaw")
 #: The default gravity, along the root link's -z (m/s²).
 STANDARD_GRAVITY = (0.0, 0.0, -9.81)
-#: Relative slack of the triangle inequalities of principal moments: a thin plate
-#: (I3 = I1 + I2) lies on their boundary, and rounding must not make it unphysical. (A
-#: thin rod, with a zero moment, is not positive definite: refused when uncertain.)
-TRIANGLE_TOLERANCE = 1e-9
+# The triangle inequalities (mbuq.model.bodies.triangle_inequality) hold with a relative
+# slack for thin plates; a thin rod, with a zero moment, is not positive definite: refused
+# when uncertain.
 
 
 @dataclass(frozen=True)
@@ -214,7 +213,7 @@ class RobotKernels:
             elif moment[0] < -1e-12 * size:
                 out.append(f"link {link}: inertia is not positive semidefinite in the URDF "
                            f"(principal moments {shown} kg m²)")
-            elif not _triangle(moment):
+            elif not triangle_inequality(moment):
                 out.append(f"link {link}: principal moments {shown} kg m² in the URDF break "
                            "the triangle inequality I_i <= I_j + I_k")
         return out
@@ -231,7 +230,8 @@ class RobotKernels:
         links = self.spec.inertial_links
         if links:
             mass, moments, finite = _principal(self.inertials.numpy(parameters))
-            wrong = ~finite | ~(mass > 0) | ~(moments[..., 0] > 0) | ~_triangle(moments)
+            wrong = (~finite | ~(mass > 0) | ~(moments[..., 0] > 0)
+                     | ~triangle_inequality(moments))
             bad |= wrong.any(axis=1)
             if messages:
                 for row, j in zip(*np.nonzero(wrong)):
@@ -317,24 +317,8 @@ def _principal(values: np.ndarray) -> tuple:
     """Masses ``(B, L)``, principal moments ``(B, L, 3)`` (ascending; 0 where not finite)
     and finiteness ``(B, L)`` of inertial rows ``(B, L, 7)``: mass, then the URDF's
     ``ixx, iyy, izz, ixy, ixz, iyz`` (the tensor's entries)."""
-    mass = values[..., 0]
     ixx, iyy, izz, ixy, ixz, iyz = np.moveaxis(values[..., 1:], -1, 0)
     tensor = np.stack([np.stack([ixx, ixy, ixz], -1), np.stack([ixy, iyy, iyz], -1),
                        np.stack([ixz, iyz, izz], -1)], -2)                    # (B, L, 3, 3)
-    finite = np.all(np.isfinite(values), axis=-1)
-    tensor = np.where(finite[..., None, None], tensor, 0.0)
-    # Scaled to unit size first: the signs and the triangle inequalities do not change,
-    # and huge entries (1e300) would not converge.
-    scale = np.max(np.abs(tensor), axis=(-2, -1))
-    scale = np.where(scale > 0, scale, 1.0)
-    moments = np.linalg.eigvalsh(tensor / scale[..., None, None]) * scale[..., None]
-    return mass, moments, finite
-
-
-def _triangle(moments: np.ndarray) -> np.ndarray:
-    """Whether principal moments ``(..., 3)`` satisfy I_i <= I_j + I_k (the largest at most
-    half their sum), with :data:`TRIANGLE_TOLERANCE` of relative slack and an absolute one
-    at rounding level of their size."""
-    size = np.max(np.abs(moments), axis=-1)
-    return (2.0 * moments.max(axis=-1)
-            <= moments.sum(axis=-1) * (1.0 + TRIANGLE_TOLERANCE) + 1e-12 * size)
+    moments, finite = principal_moments(tensor)
+    return values[..., 0], moments, finite & np.isfinite(values[..., 0])

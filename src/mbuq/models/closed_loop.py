@@ -41,7 +41,7 @@ from ..engine.model import Model, Solution, register_model
 from ..errors import OptionError
 from ..status import Status
 from .closed_loop_galerkin import galerkin_states, plant_forces_pc
-from .inertials import check_tails
+from .inertials import check_tails, with_violations
 from .kinematic_chain import KinematicChain
 
 __all__ = ["ComputedTorqueLoop", "CONTROL_LEVELS"]
@@ -170,10 +170,7 @@ class ComputedTorqueLoop(Model):
         return status
 
     def describe(self, x) -> list:
-        lines = super().describe(x)
-        parameters = self.problem.parameter_values(np.asarray(x, dtype=float).T)
-        return [line + why for line, why in
-                zip(lines, self.problem.dynamics_model.violations(parameters))]
+        return with_violations(self.problem, x, super().describe(x))
 
     def solve(self, x) -> Solution:
         problem = self.problem

@@ -6,11 +6,18 @@ import numpy as np
 
 from ..errors import NonPhysicalParameterError
 
-__all__ = ["check_tails", "TAIL_PROBABILITY"]
+__all__ = ["check_tails", "with_violations", "TAIL_PROBABILITY"]
 
 #: Probability of each tail of an unbounded random variable that PCE methods check for
 #: unphysical inertials (a normal mass): at most 1e-6 of the measure may be unphysical.
 TAIL_PROBABILITY = 1e-6
+
+
+def with_violations(problem, x, lines: list) -> list:
+    """A failure message's per-sample ``lines`` (lists of strings, for samples ``x`` of
+    shape ``(n_random, B)``) with what is unphysical in each sample's inertials."""
+    parameters = problem.parameter_values(np.asarray(x, dtype=float).T)
+    return [line + why for line, why in zip(lines, problem.dynamics_model.violations(parameters))]
 
 
 def check_tails(problem) -> None:

@@ -32,7 +32,7 @@ from ..kinematics.memory import keep_heap_pad
 from ..kinematics.solver import motion_grid
 from ..model.quantities import QuantitySet
 from ..status import Status
-from .inertials import check_tails
+from .inertials import check_tails, with_violations
 from .kinematic_galerkin import galerkin_coefficients
 
 __all__ = ["KinematicChain", "KINEMATIC_LEVELS"]
@@ -160,7 +160,8 @@ class KinematicChain(Model):
             values = self.quantity_set.complete(values, force, reaction)
             # A body's negative mass or inertia describes no mechanism.
             physical = self.problem.dynamics_model.admissible(
-                self.problem.parameter_values(x.T))
+                np.stack([np.broadcast_to(c, (size,)) for c in columns], axis=-1)
+                if columns else np.zeros((size, 0)))
             status = np.where(physical[None, :], status, Status.NON_PHYSICAL).astype(np.int8)
         return Solution(values, status, {"q": q})
 
@@ -172,11 +173,7 @@ class KinematicChain(Model):
 
     def describe(self, x) -> list:
         lines = super().describe(x)
-        if not self.problem.has_dynamics:
-            return lines
-        parameters = self.problem.parameter_values(np.asarray(x, dtype=float).T)
-        return [line + why for line, why in
-                zip(lines, self.problem.dynamics_model.violations(parameters))]
+        return with_violations(self.problem, x, lines) if self.problem.has_dynamics else lines
 
     def compiled_kernel(self):
         if not compiled.available():
