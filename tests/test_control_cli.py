@@ -55,7 +55,8 @@ def test_run_table_and_report(tmp_path, capsys):
 def test_run_refuses_kinematic_only_methods(capsys):
     assert main(["run", SCARA, "--method", "projected-newton"]) == 2
     assert ("unknown method 'projected-newton' for control problems; expected one of "
-            "['galerkin', 'monte-carlo', 'nisp', 'regression']") in capsys.readouterr().err
+            "['galerkin', 'monte-carlo', 'nisp', 'regression', 'sparse']") in \
+        capsys.readouterr().err
 
 
 @pytest.mark.parametrize("name, unit", [("theta1", "rad"), ("d3", "m"), ("x", "m"),

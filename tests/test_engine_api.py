@@ -96,7 +96,8 @@ def test_unknown_analysis_key_is_a_problem_file_error(tmp_path, capsys):
     for extra, message in (("tol = 1e-9", "analysis.tol: unknown key for a control problem"),
                            ('method = "projected-newton"', "analysis.method = "
                             "'projected-newton': expected one of ['galerkin', 'nisp', "
-                            "'regression', 'monte-carlo'] for a control problem")):
+                            "'regression', 'sparse', 'monte-carlo'] for a control "
+                            "problem")):
         bad = control.replace("[analysis]", f"[analysis]\n{extra}", 1)
         bad = bad.replace('method = "galerkin"\n', "", 1) if "method" in extra else bad
         with pytest.raises(ProblemFileError, match=re.escape(message)):
@@ -230,8 +231,9 @@ class QuadraticModel(Model):
 def test_a_new_kind_runs_through_every_sampling_method():
     # E[3x^2] = 1, Var[3x^2] = 9/5 - 1 = 4/5 for x ~ U[0, 1].
     problem = Quadratic()
-    assert methods_of(QuadraticModel) == ["monte-carlo", "nisp", "regression"]
-    for method, options in (("nisp", {"order": 2}), ("regression", {"order": 2, "seed": 1})):
+    assert methods_of(QuadraticModel) == ["monte-carlo", "nisp", "regression", "sparse"]
+    for method, options in (("nisp", {"order": 2}), ("regression", {"order": 2, "seed": 1}),
+                            ("sparse", {"order": 2, "seed": 1})):
         y = mbuq.propagate(problem, method, **options)["value", "y"]
         np.testing.assert_allclose([y.mean, y.std], [1.0, np.sqrt(0.8)], rtol=1e-12)
     mc = mbuq.propagate(problem, "monte-carlo", samples=40_000, seed=3)["value", "y"]

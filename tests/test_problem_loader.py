@@ -304,7 +304,7 @@ def test_errors_are_value_errors():
          "analysis.order = -1: expected a non-negative integer"),
         ('[coordinates]\nx = { driven = true, value = 0 }\n[analysis]\nmethod = 1\n',
          "analysis.method = 1: expected one of ['galerkin', 'projected-newton', 'nisp', "
-         "'regression', 'monte-carlo']"),
+         "'regression', 'sparse', 'monte-carlo']"),
         ('[coordinates]\nx = { driven = true, value = 0 }\n[analysis]\nnodez = 50\n',
          "analysis.nodez: unknown key for a kinematic problem; expected one of "),
     ],

@@ -15,8 +15,8 @@ and the model protocol a new problem kind implements (``docs/architecture.md``).
 from . import models  # noqa: F401  (registers the problem kinds with the engine)
 from .engine import PropagationResult, QuantityResult, propagate
 from .io import load, loads
-from .pce import Beta, Exponential, Gamma, Normal, Uniform
+from .pce import Beta, Empirical, Exponential, Gamma, Normal, Uniform
 from .version import __version__
 
 __all__ = ["load", "loads", "propagate", "PropagationResult", "QuantityResult",
-           "Uniform", "Normal", "Beta", "Exponential", "Gamma", "__version__"]
+           "Uniform", "Normal", "Beta", "Exponential", "Gamma", "Empirical", "__version__"]

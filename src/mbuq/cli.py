@@ -27,8 +27,9 @@ from .errors import MbuqError
 from .io import load
 from .io.atomic import check_output_path, write_atomically
 from .kinematics import solve_samples
-from .model.options import BACKENDS, OPTIONS, TRUNCATIONS
+from .model.options import BACKENDS, DESIGNS, OPTIONS, SELECTORS, TRUNCATIONS
 from .report.control import plot_control
+from .report.distributions import plot_distributions
 from .report.reproduce import reproduce
 from .report.study_output import headline_table, write_study
 from .report.summary import (
@@ -227,21 +228,33 @@ def _add_run(sub) -> None:
     p.add_argument("--grid", action="store_true", default=None, help=doc("grid"))
     p.add_argument("--drop-failed", action="store_true", default=None, help=doc("drop_failed"))
     p.add_argument("--backend", choices=BACKENDS, help=doc("backend"))
+    p.add_argument("--design", choices=DESIGNS, help=doc("design"))
+    p.add_argument("--selector", choices=SELECTORS, help=doc("selector"))
     p.add_argument("--executor", metavar="local|dask|dask://HOST:PORT", help=doc("executor"))
     p.add_argument("--workers", type=int, help=doc("workers"))
+    p.add_argument("--quantiles", metavar="P,P,...",
+                   help=doc("quantiles") + "; from the expansion's draws (PCE methods) or "
+                   "the samples (Monte Carlo), with 95 %% intervals in the JSON")
+    p.add_argument("--exceed", metavar="NAME>VALUE", action="append",
+                   help=doc("exceed") + " (repeatable; NAME as in the table, LEVEL.NAME "
+                   "for another level; VALUE in SI units or e.g. '70 deg')")
+    p.add_argument("--draws", type=_whole_number, help=doc("draws") + " (default 1e6; "
+                   "exponent notation is accepted)")
     p.add_argument("--json", metavar="PATH|-",
                    help="write the result as JSON to PATH, or to stdout with '-' (no table)")
     p.add_argument("--quiet", action="store_true",
                    help="no table and no progress bar")
     p.add_argument("--report", metavar="DIR",
-                   help="control problems: write figures (trajectories, force and tracking-error "
-                   "bands) into DIR")
+                   help="write figures into DIR: control problems their trajectories, force "
+                   "and tracking-error bands; others the density of each quantity (one "
+                   "configuration) or its quantile bands over the motion, one file per level")
     p.set_defaults(handler=_cmd_run)
 
 
 #: ``mbuq run`` flags that are propagation options, by option name.
 _RUN_OPTIONS = ("order", "truncation", "q", "samples", "seed", "grid", "drop_failed",
-                "backend", "executor", "workers")
+                "backend", "executor", "workers", "quantiles", "exceed", "draws", "design",
+                "selector")
 
 
 def _cmd_run(args) -> int:
@@ -277,8 +290,12 @@ def _cmd_run(args) -> int:
             for path in plot_control(result, args.report, problem):
                 print(f"mbuq: wrote {path}", file=sys.stderr)
         else:
-            print("mbuq: note: --report writes figures for control problems; for kinematics "
-                  "see 'mbuq study'", file=sys.stderr)
+            if result.basis is None and result.sample_values is None:
+                print("mbuq: note: Monte Carlo keeps its samples only with --quantiles: the "
+                      "figures show the normal density with the sample mean and std (one "
+                      "configuration) or ±σ bands (a motion)", file=sys.stderr)
+            for path in plot_distributions(result, args.report):
+                print(f"mbuq: wrote {path}", file=sys.stderr)
     return EXIT_OK
 
 

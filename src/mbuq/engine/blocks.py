@@ -33,6 +33,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..moments import RunningMoments
+from ..pce.inputs import InputLaw
 from ..status import Status
 from .failures import describe_failures, error_class, first_failures, reasons
 
@@ -89,7 +90,10 @@ def plan(total: int, block: int) -> Plan:
 class BlockResult:
     """What one block returns: its moments (``None`` for an error), failed-sample counts by
     reason, the error to raise (failures without ``drop_failed``), and how many samples the
-    compiled kernel handed back to the numpy path."""
+    compiled kernel handed back to the numpy path; when the job asks for them
+    (:attr:`BlockJob.retain`, :attr:`BlockJob.thresholds`), the values of the samples kept
+    (``{level: (n_quantities, n_t, kept)}``) and the exceedance counts (one ``(n_t,)``
+    integer array per threshold)."""
 
     index: int
     count: int
@@ -97,6 +101,8 @@ class BlockResult:
     reasons: dict = field(default_factory=dict)
     error: Exception | None = None
     resolved: int = 0
+    values: dict | None = None
+    exceeded: tuple = ()
 
 
 class Design:
@@ -104,15 +110,23 @@ class Design:
 
     Parameters
     ----------
-    distributions : sequence of Distribution
+    inputs : InputLaw or sequence of Distribution
+        The random variables' joint law (:attr:`Model.inputs`), or independent
+        distributions. Each variable's stream draws its germ distribution's values; the
+        law's :meth:`~mbuq.pce.InputLaw.transform` makes them physical (for independent
+        variables, the values drawn).
     n : int
         Samples, or values per variable for the grid.
     seed : int
     grid : bool
     """
 
-    def __init__(self, distributions, n: int, seed: int, grid: bool):
-        self.distributions = tuple(distributions)
+    def __init__(self, inputs, n: int, seed: int, grid: bool):
+        if not isinstance(inputs, InputLaw):
+            distributions = tuple(inputs)
+            inputs = InputLaw([f"x{j}" for j in range(len(distributions))], distributions)
+        self.inputs = inputs
+        self.distributions = inputs.germs
         self.n, self.seed, self.grid = int(n), int(seed), bool(grid)
         n_random = len(self.distributions)
         self.total = self.n**n_random if grid else self.n
@@ -124,7 +138,8 @@ class Design:
 
     @property
     def values(self) -> np.ndarray:
-        """Grid values ``(n_random, n)`` (physical units), drawn on first use."""
+        """Grid values ``(n_random, n)`` of the germ distributions, drawn on first use
+        (physical units for independent variables: :meth:`at` maps combinations)."""
         if self._values is None:
             streams = np.random.SeedSequence(self.seed).spawn(len(self.distributions))
             self._values = np.array([d.sample(self.n, rng=np.random.default_rng(s))
@@ -139,13 +154,17 @@ class Design:
 
     def draw(self, generators, size: int) -> list:
         """The next ``size`` samples of a block's streams, as a list of ``(size,)`` columns."""
-        return [d.sample(size, rng=g) for d, g in zip(self.distributions, generators)]
+        columns = [d.sample(size, rng=g) for d, g in zip(self.distributions, generators)]
+        return columns if self.inputs.independent else list(self.inputs.transform(
+            np.array(columns)))
 
     def at(self, index) -> list:
         """Grid samples at combination indices ``index``, as columns."""
         index = np.asarray(index, dtype=np.int64)
-        return [values[(index // stride) % self.n]
-                for values, stride in zip(self.values, self.strides)]
+        columns = [values[(index // stride) % self.n]
+                   for values, stride in zip(self.values, self.strides)]
+        return columns if self.inputs.independent else list(self.inputs.transform(
+            np.array(columns)))
 
     def __getstate__(self):
         state = dict(self.__dict__)
@@ -181,12 +200,21 @@ class BlockJob:
     drop_failed : bool
     chunk : int
         Samples per chunk (memory bound only).
+
+    Attributes
+    ----------
+    retain : bool
+        Return the values of the samples kept (Monte Carlo quantiles; numpy path only).
+    thresholds : tuple
+        ``(level, quantity index, Threshold)`` triples whose exceedances each block
+        counts (numpy path only).
     """
 
     def __init__(self, model, design: Design, kernel, drop_failed: bool, chunk: int):
         self.model, self.design, self.kernel = model, design, kernel
         self.drop_failed, self.chunk = drop_failed, int(chunk)
         self.progress = None  # in-process only: called with the samples done per chunk
+        self.retain, self.thresholds = False, ()
 
     def __getstate__(self):
         state = dict(self.__dict__)
@@ -202,6 +230,10 @@ class BlockJob:
 
     def __call__(self, block: Block) -> BlockResult:
         if self.kernel is not None:
+            if self.retain or self.thresholds:
+                # The kernel folds each sample into moments and keeps nothing of it.
+                raise ValueError("the compiled kernel keeps no sample values: quantiles and "
+                                 "exceedances run on the numpy path")
             return self._compiled(block)
         return self._numpy(block)
 
@@ -224,10 +256,10 @@ class BlockJob:
             counts = reasons(codes)
             if not self.drop_failed:
                 return None, counts, _failure_error(model, x, solution.status, rows, codes,
-                                                    end)
+                                                    end), None
             values = solution.keep(~bad)
         return {level: RunningMoments.of(v, axis=-1) for level, v in values.items()}, \
-            counts, None
+            counts, None, values
 
     def _draw(self, generators, begin, end):
         design = self.design
@@ -240,14 +272,26 @@ class BlockJob:
         generators = None if design.grid else design.generators(block)
         moments = {level: RunningMoments() for level in self.model.levels}
         counts: dict = {}
+        kept = {level: [] for level in self.model.levels} if self.retain else None
+        exceeded = [0] * len(self.thresholds)
         for begin, end in self._chunks(block):
-            error = _merge(moments, counts, self._moments(self._draw(generators, begin, end),
-                                                          end))
+            outcome = self._moments(self._draw(generators, begin, end), end)
+            error = _merge(moments, counts, outcome)
             if error is not None:
                 return BlockResult(block.index, block.size, None, counts, error)
+            values = outcome[3]
+            for i, (level, index, threshold) in enumerate(self.thresholds):
+                exceeded[i] = exceeded[i] + np.count_nonzero(
+                    threshold.exceeded(values[level][index]), axis=-1)
+            if kept is not None:
+                for level, v in values.items():
+                    kept[level].append(v)
             if self.progress is not None:
                 self.progress(end - begin)
-        return BlockResult(block.index, block.size, moments, counts)
+        if kept is not None:
+            kept = {level: np.concatenate(parts, axis=-1) for level, parts in kept.items()}
+        return BlockResult(block.index, block.size, moments, counts, values=kept,
+                           exceeded=tuple(exceeded))
 
     def _compiled(self, block: Block) -> BlockResult:
         kernel, design = self.kernel, self.design
@@ -257,9 +301,14 @@ class BlockJob:
         counts: dict = {}
         n_resolved = 0
         for begin, end in self._chunks(block):
-            if design.grid:
+            if design.grid and design.inputs.independent:
                 hard = kernel.run(state, grid=design.values, strides=design.strides,
                                   start=begin, size=end - begin)
+            elif design.grid:
+                # The kernel combines grid values itself, which a copula's map must not
+                # skip: it gets the mapped combinations instead.
+                x = np.array(design.at(np.arange(begin, end)))
+                hard = kernel.run(state, x=x)
             else:
                 x = np.array(design.draw(generators, end - begin))
                 hard = kernel.run(state, x=x)
@@ -296,7 +345,7 @@ def _failure_error(model, x, status, rows, codes, done):
 
 def _merge(moments: dict, counts: dict, outcome):
     """Fold one chunk's ``(moments, reasons, error)`` in; returns its error, if any."""
-    chunk_moments, chunk_counts, error = outcome
+    chunk_moments, chunk_counts, error = outcome[:3]
     for name, count in chunk_counts.items():
         counts[name] = counts.get(name, 0) + count
     if error is not None:

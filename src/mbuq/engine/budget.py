@@ -20,6 +20,12 @@ What is counted (8-byte floats):
   solver's temporaries), the coefficients, and for ``galerkin`` the Jacobians at the
   nodes and the block Jacobian ``(T·k)²`` where it is formed densely; ``regression``
   adds its design points' matrix and pseudo-inverse.
+- **sparse** (:func:`estimate_sparse`): its design points (``N``, given or
+  :func:`~mbuq.engine.sparse.default_samples`), the largest candidate matrix it will form
+  (``N × T`` and two working copies, its Gram matrix when ``T ≤ N``; candidates above
+  :data:`~mbuq.engine.sparse.MAX_CANDIDATE_BYTES` are skipped by the method, and a design
+  too large for even the order-1 candidate is refused), the final design matrix and
+  projector, and the node solutions.
 - **Monte Carlo**: a grid design's values (``d × n``) and the chunks in flight
   (``chunk × n_t × n_quantities`` per level and the solver's temporaries, per worker);
   the plan of blocks itself is lazy and costs nothing.
@@ -45,14 +51,14 @@ import time
 import warnings
 from dataclasses import dataclass, field
 
-import numpy as np
-
 from ..errors import OptionError
 from ..pce.multi_index import count_terms
 from ..pce.quadrature import MAX_TENSOR_NODES, product_grid_size, smolyak_size
+from .sparse import MAX_CANDIDATE_BYTES, Q_NORMS, default_samples, most_terms
 
 __all__ = ["BudgetError", "LongRunWarning", "Estimate", "check", "available_memory",
-           "estimate_pce", "estimate_monte_carlo", "chunk_cost", "note_long_run",
+           "estimate_pce", "estimate_monte_carlo", "estimate_sparse", "chunk_cost",
+           "note_long_run",
            "pce_seconds", "format_bytes", "format_duration", "MEMORY_ENV", "MEMORY_LIMIT",
            "MAX_SAMPLES", "LONG_RUN_S", "PILOT_FROM", "FLOPS"]
 
@@ -268,7 +274,7 @@ def estimate_pce(method: str, model, options: dict, quantities=None, given=(),
     that do not depend on it fit ``limit``, since a kinematic chain derives its equations
     to know them).
     """
-    distributions = tuple(model.distributions)
+    distributions = tuple(model.inputs.germs)
     d = len(distributions)
     order = int(options["order"])
     truncation = options.get("truncation") or "total"
@@ -324,6 +330,16 @@ def estimate_pce(method: str, model, options: dict, quantities=None, given=(),
         else:
             per_step = 120.0 * nodes * terms * k  # matrix-free GMRES products
         flops += 7.0 * n_t * per_step  # Newton iterations and the two linear systems
+    if options.get("quantiles") or options.get("exceed"):
+        # Draws from the expansion (mbuq.engine.quantiles): the germ points, a block of
+        # evaluated columns and its partitioned copy, the design matrix (kept whole up to
+        # 2**25 values, else rebuilt in chunks).
+        draws = int(options.get("draws") or 10**6)
+        mem["draws from the expansion (draws x variables, blocks)"] = (
+            float(draws) * d + 2.0 * max(draws, 2**24) + min(float(draws) * terms, 2**25)
+        ) * _DOUBLE
+        columns = n_q * n_t * n_levels if options.get("quantiles") else n_t
+        flops += float(draws) * terms * (d + 2.0 * columns)
     estimate.points = int(solves) * n_t
     estimate.flops = flops
     return estimate
@@ -371,7 +387,73 @@ def estimate_monte_carlo(model, options: dict, given=(), compiled_chunk: int = 2
     solved = min(chunk, model.batch_size())
     mem["chunks in flight"] = float(in_flight) * (d * chunk + solved * n_t * len(
         model.quantities) * (len(model.levels) + 1 + SOLVE_FACTOR)) * _DOUBLE
+    if options.get("quantiles"):
+        # Empirical quantiles need every kept sample's values, at every level, quantity
+        # and time (mbuq.engine.quantiles).
+        n_q, n_levels = len(model.quantities), len(model.levels)
+        estimate.sizes.append(f"values kept for quantiles: {_count(total)} samples x "
+                              f"{n_q} quantities x {n_t} times x {n_levels} levels")
+        mem["samples kept for quantiles (samples x quantities x times x levels)"] = \
+            float(total) * n_q * n_t * n_levels * _DOUBLE
     estimate.points = int(total) * n_t
+    return estimate
+
+
+def estimate_sparse(model, options: dict, quantities=None, given=(),
+                    limit: float | None = None) -> Estimate:
+    """The :class:`Estimate` of a ``sparse`` run on ``model`` with resolved ``options``.
+
+    ``quantities`` as for :func:`estimate_pce`.
+
+    Raises
+    ------
+    BudgetError
+        A design so large that even the order-1 candidate matrix (``N × (d + 1)``) would
+        exceed :data:`~mbuq.engine.sparse.MAX_CANDIDATE_BYTES`.
+    """
+    distributions = tuple(model.distributions)
+    d = len(distributions)
+    order = int(options["order"])
+    design = options.get("design") or "lhs"
+    samples = options.get("samples")
+    n = default_samples(d, design) if samples is None else int(samples)
+    where = _where("samples", given, model, n) if samples is not None else \
+        f"samples={n} (default for {d} variables)"
+    estimate = Estimate(f"sparse with {_where('order', given, model, order)}, {where} on "
+                        f"{_variables(model)}")
+    if d == 0:
+        return estimate
+    cap = MAX_CANDIDATE_BYTES // (_DOUBLE * n)
+    largest = max((t for p in range(1, order + 1) for q in Q_NORMS
+                   for t in [count_terms(d, p, "hyperbolic", q, cap=cap)] if t <= cap),
+                  default=0)
+    if largest == 0:
+        raise BudgetError(
+            f"{_prefix(model)}{estimate.what}: its order-1 candidate matrix ({_count(n)} "
+            f"points x {d + 1} terms) would exceed the "
+            f"{format_bytes(MAX_CANDIDATE_BYTES)} a candidate may take; expected at most "
+            f"{_count(MAX_CANDIDATE_BYTES // (_DOUBLE * (d + 1)))} samples (fewer points "
+            "suffice for a sparse expansion)")
+    kept = min(largest, most_terms(n))
+    estimate.sizes = [f"{_count(n)} design points", f"largest candidate {_count(largest)} terms"]
+    mem = estimate.memory
+    mem["design points"] = 3.0 * n * d * _DOUBLE
+    mem["candidate matrix and working copies"] = 3.0 * n * largest * _DOUBLE + \
+        (float(largest) ** 2 * _DOUBLE if largest <= n else 0.0)
+    n_t = model.n_times
+    n_levels = len(model.levels)
+    if quantities is None and limit is not None and estimate.bytes > limit:
+        return estimate  # refused already; do not derive equations to say so
+    n_q = len(model.quantities) if quantities is None else int(quantities)
+    union = min(float(largest) * order, float(kept) * n_q * n_levels)
+    mem["final design and projector"] = 2.0 * n * union * _DOUBLE
+    mem["node solutions"] = float(n) * n_t * n_q * (n_levels + 1 + SOLVE_FACTOR) * _DOUBLE
+    mem["coefficients"] = 2.0 * union * n_t * n_q * n_levels * _DOUBLE
+    # Per quantity and candidate: a selection path (LARS: N T per step) and its
+    # leave-one-out QR (N k per step), over at most N / 2 steps; Q_NORMS candidates per degree.
+    paths = float(order) * len(Q_NORMS) * n_q * n_levels
+    estimate.flops = paths * (2.0 * n * largest * kept + 4.0 * n * kept * kept)
+    estimate.points = int(n) * n_t
     return estimate
 
 
@@ -401,7 +483,9 @@ def check(method, model, options: dict, given=()) -> Estimate:
         run beyond :data:`MAX_SAMPLES`.
     """
     limit, where = available_memory()
-    if method.polynomial_chaos:
+    if method.name == "sparse":
+        estimate = estimate_sparse(model, options, given=given, limit=limit)
+    elif method.polynomial_chaos:
         estimate = estimate_pce(method.name, model, options, given=given, limit=limit)
     elif method.name == "monte-carlo":
         estimate = estimate_monte_carlo(model, options, given=given)
@@ -415,9 +499,16 @@ def check(method, model, options: dict, given=()) -> Estimate:
 
 
 def _advice(method: str, options: dict) -> str:
+    if method == "monte-carlo" and options.get("quantiles"):
+        return ("Expected a run that fits: fewer samples or no quantiles (exceedance "
+                "probabilities are counted as the samples stream and need no stored values; "
+                "a PCE method's quantiles come from draws of its expansion).")
     if method == "monte-carlo":
         return ("Expected a run that fits: fewer values per variable (a grid's error falls "
                 "like n^(-1/2) anyway), or a random design (no grid: no stored values).")
+    if method == "sparse":
+        return ("Expected a run that fits: fewer samples (mbuq run --samples N) or a lower "
+                f"order (the memory available is measured now; {MEMORY_ENV} overrides it).")
     return ("Expected a basis and grid that fit: a lower order, truncation='hyperbolic' "
             "with q < 1 (mbuq run --truncation hyperbolic --q 0.6), or fewer random "
             f"variables (the memory available is measured now; {MEMORY_ENV} overrides it).")
@@ -461,8 +552,7 @@ def pce_seconds(estimate: Estimate, model) -> float:
     seconds = estimate.flops / FLOPS
     if estimate.points > PILOT_FROM:
         chunk = model.batch_size()
-        rng = np.random.default_rng(0)
-        x = np.array([d.sample(chunk, rng=rng) for d in model.distributions])
+        x = model.inputs.sample(chunk, rng=0)
         fixed, per_sample, _ = chunk_cost(lambda m: model.solve(x[:, :m]), chunk)
         samples = estimate.points / model.n_times
         seconds += math.ceil(samples / chunk) * fixed + samples * per_sample

@@ -40,6 +40,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..pce.polynomials import max_nodes
 from ..pce.quadrature import gauss
 from .result import ErrorEstimate
 
@@ -138,8 +139,11 @@ def quadrature_estimate(model, basis, grid, values: dict, sizes, centre) -> Esti
     index = {tuple(row): k for k, row in enumerate(grid.nodes.tolist())}
     rules, points = [], []  # each rule's spots: ("grid", node) or ("new", point)
     for j in range(d):
+        # A data measure has no rule beyond its n points, and its n-node rule is the
+        # measure itself (exact): the refinement stops there, and then adds nothing.
+        top = max_nodes(dists[j].family)
         for n in (sizes[j], sizes[j] + 1):
-            nodes, weights = gauss(dists[j], n)
+            nodes, weights = gauss(dists[j], n if top is None else min(n, top))
             spots = []
             for z in nodes:
                 point = list(centre)
@@ -155,7 +159,8 @@ def quadrature_estimate(model, basis, grid, values: dict, sizes, centre) -> Esti
     failed = np.zeros(0, dtype=bool)
     if points:
         germ = np.asarray(points, dtype=float)
-        solution = model.solve(np.ascontiguousarray(basis.to_physical(germ).T))
+        solution = model.solve(np.ascontiguousarray(model.inputs.transform(
+            basis.to_physical(germ).T)))
         new, failed = solution.values, np.asarray(solution.failed)
     levels, skipped = {}, set()
     for level, v in values.items():

@@ -19,11 +19,14 @@ from .intrusive import intrusive
 from .model import model_class, model_for
 from .monte_carlo import monte_carlo
 from .nisp import nisp, regression
+from .sparse import sparse
 
 __all__ = ["Method", "METHODS", "DEFAULT_METHOD", "method_for", "methods_of", "option_names",
-           "accepts", "resolve", "budget_of", "expected_seconds"]
+           "answer_options", "ANSWERS", "accepts", "resolve", "budget_of", "expected_seconds"]
 
 DEFAULT_METHOD = "galerkin"
+#: Options every method takes (see :func:`answer_options`).
+ANSWERS = ("quantiles", "exceed")
 _BASIS = ("order", "truncation", "q")
 
 
@@ -32,7 +35,10 @@ class Method:
     """A propagation method: its name, function, options and kind.
 
     ``intrusive`` methods run a scheme of the model (:attr:`Model.intrusive`), so
-    they apply only to models that implement one.
+    they apply only to models that implement one. ``defaults`` (pairs ``(option,
+    value)``) replace an option's default of :data:`~mbuq.model.options.OPTIONS` for
+    this method alone; ``None`` there means the method chooses the value from the problem
+    (``sparse``'s design size).
     """
 
     name: str
@@ -40,6 +46,7 @@ class Method:
     options: tuple
     summary: str
     intrusive: bool = False
+    defaults: tuple = ()
 
     @property
     def polynomial_chaos(self) -> bool:
@@ -55,6 +62,9 @@ METHODS = {m.name: m for m in (
            "non-intrusive spectral projection (quadrature)"),
     Method("regression", regression, _BASIS + ("oversampling", "seed"),
            "least-squares polynomial chaos on random points"),
+    Method("sparse", sparse, ("order", "samples", "seed", "design", "selector"),
+           "sparse adaptive least-squares polynomial chaos (LARS/OMP, leave-one-out)",
+           defaults=(("samples", None),)),
     Method("monte-carlo", monte_carlo,
            ("samples", "seed", "grid", "drop_failed", "chunk", "workers", "progress",
             "backend", "executor", "block"),
@@ -83,7 +93,14 @@ def methods_of(model_class) -> list:
 def option_names(method: Method, model_class) -> tuple:
     """Every option ``method`` accepts on models of ``model_class``."""
     scheme = model_class.intrusive.get(method.name, ()) if method.intrusive else ()
-    return method.options + tuple(model_class.options) + tuple(scheme)
+    return method.options + answer_options(method) + tuple(model_class.options) + tuple(scheme)
+
+
+def answer_options(method: Method) -> tuple:
+    """What every method answers beyond mean and std (:mod:`mbuq.engine.quantiles`):
+    quantiles and exceedance probabilities, and for a PCE method the number of draws from
+    its expansion they are computed from."""
+    return ANSWERS + (("draws",) if method.polynomial_chaos else ())
 
 
 def accepts(problem, method: str | None, option: str) -> bool:
@@ -97,7 +114,8 @@ def resolve(method: Method, model_class, given: dict, analysis: dict, source: st
     """``(method options, model options, scheme options)`` for one run, checked.
 
     A value given by the caller wins; else the file's ``[analysis]`` value; else
-    the option's default. ``None`` means not given.
+    the method's own default (:attr:`Method.defaults`), else the option's. ``None`` means
+    not given.
 
     Raises
     ------
@@ -115,6 +133,7 @@ def resolve(method: Method, model_class, given: dict, analysis: dict, source: st
                           f"method {method.name!r} on {model_class.kind} problems; valid "
                           f"options: {', '.join(sorted(names))}")
     values = {}
+    defaults = dict(method.defaults)
     for name in names:
         option = OPTIONS[name]
         value = given.get(name)
@@ -133,7 +152,7 @@ def resolve(method: Method, model_class, given: dict, analysis: dict, source: st
                 raise ProblemFileError(f"{source}: analysis.{name}: {exc}, got "
                                        f"{value!r}") from None
         else:
-            values[name] = option.default
+            values[name] = defaults.get(name, option.default)
     if values.get("truncation") == "hyperbolic" and values.get("q") is None:
         raise OptionError("truncation='hyperbolic' needs q (0 < q <= 1)")
     if values.get("q") is not None and values.get("truncation") != "hyperbolic":

@@ -26,6 +26,7 @@ from functools import cached_property
 import numpy as np
 
 from ..errors import OptionError
+from ..pce.inputs import InputLaw
 from ..status import Status
 
 __all__ = ["Model", "Solution", "register_model", "model_class", "model_for", "MODEL_KINDS"]
@@ -72,7 +73,8 @@ class Model:
     random_variables : tuple of str
         Names of the random variables, in the order of the rows of ``x``.
     distributions : tuple of mbuq.pce.Distribution
-        Their distributions (physical units).
+        Their marginal distributions (physical units); their joint law, with the
+        problem's copulas, is :attr:`inputs`.
     levels : tuple of str
         The levels a result reports (``"position"``, ``"velocity"``, ...).
     quantities : tuple of str
@@ -113,6 +115,16 @@ class Model:
     def analysis(self) -> dict:
         """The problem file's ``[analysis]`` defaults."""
         return self.problem.analysis
+
+    @cached_property
+    def inputs(self) -> InputLaw:
+        """The joint law of the random variables (:class:`~mbuq.pce.InputLaw`): the
+        :attr:`distributions` as marginals, coupled by the problem's Gaussian copulas
+        (``problem.correlation``) where it has any. The PCE methods build their basis on
+        ``inputs.germs`` and map germ values to physical ones by ``inputs.transform``;
+        Monte Carlo draws through the same map."""
+        return InputLaw(self.random_variables, self.distributions,
+                        getattr(self.problem, "correlation", ()))
 
     @property
     def n_times(self) -> int:

@@ -60,6 +60,7 @@ from .blocks import BLOCK, Block, BlockJob, Design, plan
 from .budget import MAX_SAMPLES, PILOT_FROM, BudgetError, chunk_cost, note_long_run
 from .executors import OrderedMerge, check_executor, executor_name, run_blocks
 from .progress import Progress
+from .quantiles import Request, attach, effective_samples, from_samples
 from .result import PropagationResult, QuantityResult
 
 __all__ = ["monte_carlo", "COMPILED_CHUNK"]
@@ -118,7 +119,7 @@ def _announce(model, job, total, block, backend, executor, workers) -> None:
 
 
 def monte_carlo(model, *, samples, seed, grid, drop_failed, chunk, workers, progress,
-                backend, executor, block) -> PropagationResult:
+                backend, executor, block, answers: Request | None = None) -> PropagationResult:
     """Monte Carlo propagation through any model; see the module docstring.
 
     Parameters
@@ -153,6 +154,11 @@ def monte_carlo(model, *, samples, seed, grid, drop_failed, chunk, workers, prog
     block : int or None
         Samples per block (default :data:`~mbuq.engine.blocks.BLOCK`). Part of the
         sampling design: with a random design, another block size draws other samples.
+    answers : mbuq.engine.quantiles.Request, optional
+        Quantiles (the blocks return their kept samples' values, merged in block order)
+        and exceedances (counted per block) to answer; they need each sample's values,
+        so they run on the numpy path (``backend="numba"`` is refused, ``"auto"`` says
+        so in ``extra["backend_note"]``).
 
     Returns
     -------
@@ -193,12 +199,23 @@ def monte_carlo(model, *, samples, seed, grid, drop_failed, chunk, workers, prog
     check_executor(executor)
 
     generating = _time.perf_counter()
-    kernel, backend, note = _kernel(model, backend)
+    asked = bool(answers)
+    if asked and backend == "numba":
+        raise OptionError("backend='numba': the compiled kernel folds each sample into "
+                          "moments and keeps no values, which quantiles and exceedances "
+                          "need; use backend='numpy' or 'auto'")
+    kernel, backend, note = _kernel(model, "numpy" if asked else backend)
+    if asked:
+        note = ("quantiles and exceedances need each sample's values, which the compiled "
+                "kernel does not keep: numpy path")
     if chunk is None:
         chunk = COMPILED_CHUNK if kernel is not None else model.batch_size()
-    design = Design(model.distributions, n, seed, grid)
+    design = Design(model.inputs, n, seed, grid)
     total = design.total
     job = BlockJob(model, design, kernel, drop_failed, min(chunk, block))
+    if asked:
+        job.retain = bool(answers.probabilities)
+        job.thresholds = tuple((t.level, t.index, t.threshold) for t in answers.targets)
     if total * model.n_times > PILOT_FROM:
         _announce(model, job, total, block, backend, executor, workers)
     generated = _time.perf_counter() - generating
@@ -209,6 +226,11 @@ def monte_carlo(model, *, samples, seed, grid, drop_failed, chunk, workers, prog
     moments = {level: RunningMoments() for level in model.levels}
     failed = resolved = done = 0
     reasons: dict = {}
+    # Quantiles: the kept samples' values, in block order (the budget counted them).
+    kept_values = {level: np.empty((len(model.quantities), model.n_times, total))
+                   for level in model.levels} if asked and job.retain else None
+    exceeded = [0] * len(job.thresholds)
+    offset = 0
     if local:
         # In this process the bar follows chunks; from a cluster, whole blocks.
         def advance(count):
@@ -220,7 +242,7 @@ def monte_carlo(model, *, samples, seed, grid, drop_failed, chunk, workers, prog
 
     def consume(result):
         # Blocks arrive here in block order, each exactly once (OrderedMerge).
-        nonlocal failed, resolved, done
+        nonlocal failed, resolved, done, offset
         for name, count in result.reasons.items():
             reasons[name] = reasons.get(name, 0) + count
             failed += count
@@ -229,6 +251,13 @@ def monte_carlo(model, *, samples, seed, grid, drop_failed, chunk, workers, prog
         resolved += result.resolved
         for level in model.levels:
             moments[level] = moments[level].merge(result.moments[level])
+        for i, count in enumerate(result.exceeded):
+            exceeded[i] = exceeded[i] + count
+        if kept_values is not None:
+            size = result.moments[model.levels[0]].count
+            for level, values in result.values.items():
+                kept_values[level][..., offset:offset + size] = values
+            offset += size
         if job.progress is None:
             done += result.count
             bar.update(done)
@@ -272,10 +301,41 @@ def monte_carlo(model, *, samples, seed, grid, drop_failed, chunk, workers, prog
         extra["resolved_by_numpy"] = resolved
     if grid:
         extra["samples_per_variable"] = n
+    if not model.inputs.independent:
+        extra["correlation"] = model.inputs.to_dict()["copulas"]
     if reasons:
         extra["failures"] = reasons
-    return PropagationResult(
+    result = PropagationResult(
         problem=model.name, method="monte-carlo", order=None, terms=None, samples=total,
         seed=seed, wall_time_s=wall, setup_time_s=generated, results=results,
         random_variables=tuple(model.random_variables), time=model.times,
         failed=failed, dropped=failed, extra=extra)
+    if asked:
+        _answer(result, answers, model, kept_values, exceeded)
+    return result
+
+
+def _answer(result, answers: Request, model, kept_values, exceeded) -> None:
+    """Attach the quantiles of the kept samples and the exceedance frequencies to
+    ``result`` (:mod:`mbuq.engine.quantiles`), timed apart from ``wall_time_s``."""
+    start = _time.perf_counter()
+    kept = result.samples - result.dropped
+    grid = bool(result.extra.get("grid")) and result.samples > result.extra.get(
+        "samples_per_variable", result.samples)
+    effective = effective_samples(result)
+    quantiles = {}
+    if kept_values is not None:
+        result.sample_values = {
+            level: {name: kept_values[level][i, :, :kept]
+                    for i, name in enumerate(model.quantities) if name in result.results[level]}
+            for level in model.levels}
+        quantiles = from_samples(result.sample_values, answers.probabilities,
+                                 answers.confidence, effective if grid else None)
+    frequencies = {t.spec: np.asarray(exceeded[i], dtype=float) / kept
+                   for i, t in enumerate(answers.targets)}
+    info = {"from": "samples", "samples": kept, "confidence": answers.confidence}
+    if grid:
+        info["effective_samples"] = effective
+    attach(result, answers.probabilities, quantiles, answers.targets, frequencies, effective,
+           info)
+    info["time_s"] = _time.perf_counter() - start

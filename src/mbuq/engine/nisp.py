@@ -78,7 +78,8 @@ def nisp(model, *, order, truncation, q, quadrature, nodes, level):
     PropagationResult
     """
     start = time.perf_counter()
-    basis = basis_of(model, order, truncation, q)
+    basis = basis_of(model, order, truncation, q, quadrature=quadrature, nodes=nodes,
+                     level=level)
     _check_resolution(basis, quadrature, nodes, level)
     setup = SpectralSetup.build(model, basis, quadrature_grid(basis, quadrature, nodes, level))
     solution = setup.solve_nodes()

@@ -7,6 +7,7 @@ import time
 from . import budget
 from .methods import method_for, resolve
 from .model import Model, model_class, model_for
+from .quantiles import ANSWER_KEYS, answer_from_expansion, request_of
 from .result import PropagationResult
 
 __all__ = ["propagate", "prepare"]
@@ -30,7 +31,10 @@ def propagate(problem, method: str | None = None, **options) -> PropagationResul
         (e.g. ``controller_model`` of a closed loop) and those of its intrusive
         scheme (e.g. ``tol``); see ``docs/propagation.md``. Options not given take
         the file's ``[analysis]`` value, else their default. An option the method
-        does not know is an error that lists the valid ones.
+        does not know is an error that lists the valid ones. Every method also takes
+        ``quantiles`` (probability levels, e.g. ``[0.01, 0.5, 0.99]``) and ``exceed``
+        (thresholds, e.g. ``["theta3>1.2"]``), and a PCE method ``draws`` (default
+        10⁶), answered on each quantity (:mod:`mbuq.engine.quantiles`).
 
     Returns
     -------
@@ -86,14 +90,23 @@ def propagate(problem, method: str | None = None, **options) -> PropagationResul
                                                          problem.source)
     start = time.perf_counter()
     model = model_for(problem, **model_options)
+    # A threshold naming no quantity is refused before anything runs.
+    request = request_of(run_options, model)
     # What cannot fit in memory is refused now, before deriving or solving anything.
     estimate = budget.check(chosen, model, run_options,
                             given={k for k, v in options.items() if v is not None})
+    for key in ANSWER_KEYS:
+        run_options.pop(key, None)
     model.prepare()
     if chosen.polynomial_chaos:  # Monte Carlo announces itself once its kernel is known
         budget.note_long_run(budget.pce_seconds(estimate, model), estimate.what)
     prepared = time.perf_counter() - start
-    result = chosen.run(model, **run_options, **scheme_options)
+    if chosen.polynomial_chaos:
+        result = chosen.run(model, **run_options, **scheme_options)
+        if request:
+            answer_from_expansion(result, request)
+    else:  # a sampling method answers from its own samples, as they stream
+        result = chosen.run(model, **run_options, **scheme_options, answers=request)
     result.setup_time_s += prepared
     return result
 

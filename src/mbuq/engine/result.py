@@ -9,6 +9,7 @@ import numpy as np
 from ..errors import MissingDependencyError
 from ..pce import PolynomialChaos
 from .plotting import plot_result
+from .quantiles import exceedance_of, quantiles_of
 
 __all__ = ["QuantityResult", "PropagationResult", "ErrorEstimate", "json_lists",
            "RELATIVE_FLAG", "relative_error_estimate"]
@@ -88,6 +89,17 @@ class QuantityResult:
     error_estimate : ErrorEstimate or None
         PCE methods: a-posteriori estimates of the absolute errors of ``mean`` and
         ``std``, per time step (:mod:`mbuq.engine.error_estimate`).
+    quantiles : dict of str to ndarray, or None
+        Asked with ``quantiles=``: ``{"0.01": array, ...}`` by probability level, in the
+        quantity's units, shaped as ``mean`` (:mod:`mbuq.engine.quantiles`).
+    quantiles_interval : dict or None
+        ``{"0.01": {"lower": array, "upper": array}, ...}``: the distribution-free
+        order-statistic interval (95 %) of each quantile: the sampling error of the
+        draws from an expansion, or of the Monte Carlo samples.
+    exceedance : dict or None
+        Asked with ``exceed=``: ``{"theta3>1.2": {"probability": array, "stderr":
+        array}}`` on the quantity named, per time; ``stderr`` is the sampling standard
+        error of the frequency (Monte Carlo samples or draws from an expansion).
     """
 
     mean: np.ndarray
@@ -98,6 +110,9 @@ class QuantityResult:
     stderr_mean: np.ndarray | None = None
     stderr_std: np.ndarray | None = None
     error_estimate: ErrorEstimate | None = None
+    quantiles: dict | None = None
+    quantiles_interval: dict | None = None
+    exceedance: dict | None = None
 
     def to_dict(self) -> dict:
         out = {"mean": json_lists(self.mean), "std": json_lists(self.std)}
@@ -113,6 +128,16 @@ class QuantityResult:
         if self.stderr_mean is not None:
             out["stderr_mean"] = json_lists(self.stderr_mean)
             out["stderr_std"] = json_lists(self.stderr_std)
+        # Only when asked for: a result without them keeps today's document.
+        if self.quantiles is not None:
+            out["quantiles"] = {k: json_lists(v) for k, v in self.quantiles.items()}
+            out["quantiles_interval"] = {
+                k: {"lower": json_lists(v["lower"]), "upper": json_lists(v["upper"])}
+                for k, v in self.quantiles_interval.items()}
+        if self.exceedance is not None:
+            out["exceedance"] = {
+                k: {"probability": json_lists(v["probability"]), "stderr": json_lists(v["stderr"])}
+                for k, v in self.exceedance.items()}
         return out
 
 
@@ -157,7 +182,15 @@ class PropagationResult:
     extra : dict
         Method-specific information (iterations, grid size, ...), JSON-ready;
         ``extra["omitted"]`` (``{level: [names]}``), where present, names the
-        quantities that a level does not report, left out of ``results``.
+        quantities that a level does not report, left out of ``results``;
+        ``extra["answers"]``, where quantiles or exceedances were asked, where they come
+        from (``draws`` and ``seed`` of an expansion, or the Monte Carlo ``samples``
+        used) and their cost ``time_s`` (not in ``wall_time_s``).
+    sample_values : dict or None
+        Monte Carlo with ``quantiles``: the samples kept, ``{level: {name: (n_t, n)}}``
+        (one configuration: ``n_t = 1``), for :meth:`quantiles`, :meth:`exceedance` and
+        the histograms of :meth:`plot` after the fact; not in the JSON. Set it to None to
+        free the memory.
     """
 
     problem: str
@@ -177,6 +210,7 @@ class PropagationResult:
     basis: object = None
     extra: dict = field(default_factory=dict)
     warnings: tuple = ()
+    sample_values: dict | None = None
 
     def __post_init__(self):
         # A model names, in its settings (here extra["omitted"]), quantities that a level
@@ -279,9 +313,71 @@ class PropagationResult:
                         for name, q in quantities.items()}
                 for level, quantities in self.results.items()}
 
+    # -- quantiles and exceedance ------------------------------------------------------
+    def quantiles(self, probabilities, *, draws=None, seed=None, interval: bool = False) \
+            -> dict:
+        """Quantiles of every quantity (:mod:`mbuq.engine.quantiles`).
+
+        A PCE result samples its expansion (``draws`` germ points, default 10⁶, drawn with
+        ``seed``, default 0: the same as ``propagate(..., quantiles=...)``); a Monte Carlo
+        result reads the samples it kept (propagated with ``quantiles=``), or returns the
+        quantiles it was asked for.
+
+        Parameters
+        ----------
+        probabilities : float, sequence of float or str
+            Levels in (0, 1), e.g. ``[0.01, 0.99]`` or ``"0.01,0.99"`` (sorted, distinct).
+        draws : int, optional
+        seed : int or numpy.random.Generator, optional
+        interval : bool
+            Also return the 95 % order-statistic interval of each quantile.
+
+        Returns
+        -------
+        dict
+            ``{level: {name: ndarray}}``, arrays of shape ``(n_p,)`` or ``(n_p, n_t)``
+            in the quantity's units; with ``interval``, ``(values, lower, upper)`` tuples.
+
+        Examples
+        --------
+        >>> import mbuq
+        >>> result = mbuq.propagate(mbuq.load("examples/fourbar_1d.toml"), "galerkin", order=6)
+        >>> q = result.quantiles([0.05, 0.95])["position"]["theta2"]   # rad
+        >>> print(f"{q[0]:.4f} {q[1]:.4f}")  # theta2 falls as L1 grows: theta2(L1 = 2.18),
+        0.2794 0.3617
+        >>> # theta2(L1 = 1.82) in closed form: 0.27941, 0.36167 (L1 ~ U[1.8, 2.2])
+        """
+        return quantiles_of(self, probabilities, draws, seed, interval)
+
+    def exceedance(self, spec: str, *, draws=None, seed=None) -> tuple:
+        """The probability that a quantity exceeds a threshold, per time.
+
+        Parameters
+        ----------
+        spec : str
+            ``"theta3>1.2"``, ``"velocity.theta3<0.5"`` (the first level by default; the
+            value in SI units, or a constant expression such as ``"70 deg"``).
+        draws, seed
+            As :meth:`quantiles`.
+
+        Returns
+        -------
+        (probability, stderr) : ndarray, ndarray
+            Shape ``()`` or ``(n_t,)``; ``stderr`` is the sampling standard error of the
+            frequency, ``sqrt(p (1 - p) / n)`` for ``n`` draws or Monte Carlo samples.
+
+        Raises
+        ------
+        OptionError
+            A malformed spec, or a name that is not a quantity (listing the valid ones).
+        """
+        return exceedance_of(self, spec, draws, seed)
+
     # -- presentation -------------------------------------------------------------------
-    def plot(self, quantities=None, level: str | None = None, *, ax=None):
-        """Mean ± 1σ and 2σ bands over time, or the distribution of one configuration.
+    def plot(self, quantities=None, level: str | None = None, *, ax=None, reference=None,
+             bands: str = "auto"):
+        """The distribution of each quantity: its density for one configuration, its mean
+        and quantile (or ±σ) bands over a motion (:mod:`mbuq.engine.plotting`).
 
         Parameters
         ----------
@@ -291,12 +387,18 @@ class PropagationResult:
             Default: the first level (position).
         ax : matplotlib.axes.Axes or sequence of Axes, optional
             Where to draw (one per quantity); default: a new figure.
+        reference : PropagationResult, optional
+            Another result of the same problem (e.g. Monte Carlo) drawn beside this one.
+        bands : {"auto", "quantiles", "sigma"}
+            Over a motion: 1–99 % and 5–95 % quantile bands, or ±1σ and ±2σ bands;
+            ``"auto"`` takes quantiles where they are known or can be drawn from an
+            expansion, else σ.
 
         Returns
         -------
         matplotlib.figure.Figure
         """
-        return plot_result(self, quantities, level, ax=ax)
+        return plot_result(self, quantities, level, ax=ax, reference=reference, bands=bands)
 
     def to_dataframe(self):
         """The statistics as a ``pandas.DataFrame`` in long form (pandas is optional).
@@ -304,7 +406,9 @@ class PropagationResult:
         One row per level, quantity and time point, with columns ``level``,
         ``quantity``, ``time`` (NaN for one configuration), ``mean``, ``std``, and
         ``stderr_mean`` / ``stderr_std`` (Monte Carlo) or ``error_estimate_mean``,
-        ``error_estimate_std`` and ``sobol_total_<variable>`` (PCE methods).
+        ``error_estimate_std`` and ``sobol_total_<variable>`` (PCE methods); where asked,
+        ``q<p>``, ``q<p>_lower``, ``q<p>_upper`` per quantile (``q0.01``) and
+        ``P(<spec>)``, ``P(<spec>)_stderr`` per exceedance on the quantity it names.
         """
         try:
             import pandas as pd
@@ -327,6 +431,13 @@ class PropagationResult:
                                    error_estimate_std=q.error_estimate.std)
                 for variable, index in (q.sobol_total or {}).items():
                     columns[f"sobol_total_{variable}"] = index
+                for key, value in (q.quantiles or {}).items():
+                    interval = q.quantiles_interval[key]
+                    columns.update({f"q{key}": value, f"q{key}_lower": interval["lower"],
+                                    f"q{key}_upper": interval["upper"]})
+                for spec, value in (q.exceedance or {}).items():
+                    columns.update({f"P({spec})": value["probability"],
+                                    f"P({spec})_stderr": value["stderr"]})
                 columns = {k: np.broadcast_to(np.asarray(v, dtype=float), times.shape)
                            for k, v in columns.items()}
                 for i, t in enumerate(times):

@@ -10,9 +10,16 @@ from itertools import product
 import numpy as np
 
 from ..errors import OptionError
-from ..pce import Basis, PolynomialChaos
+from ..pce import Basis, PolynomialChaos, polynomials
 from ..pce.projection import projection_operator
-from ..pce.quadrature import Grid, product_grid, smolyak_grid, tensor_grid
+from ..pce.quadrature import (
+    MAX_TENSOR_NODES,
+    Grid,
+    product_grid,
+    product_grid_counts,
+    smolyak_grid,
+    tensor_grid,
+)
 from ..status import Status
 from .failures import describe_failures, describe_regions, error_class, first_failures
 from .model import Model, Solution
@@ -30,7 +37,8 @@ def default_grid(basis: Basis) -> Grid:
     """The quadrature grid of the PCE methods' inner products on ``basis``.
 
     A tensor Gauss grid with ``2 p_j + 1`` nodes in variable ``j`` (``p_j``
-    its highest degree), exact to degree ``4 p_j + 1``; beyond
+    its highest degree), exact to degree ``4 p_j + 1`` (a measured input: at most its
+    ``n_j`` distinct values, where the rule is the empirical measure itself); beyond
     :data:`~mbuq.pce.quadrature.MAX_TENSOR_NODES` nodes (many random variables), a
     Smolyak grid of level ``P + 1``, exact to total degree ``2P + 3`` — enough for
     integrands ``Φ Λ_l`` in which Φ is up to cubic in the expansions, at a node count
@@ -49,11 +57,62 @@ def quadrature_grid(basis: Basis, quadrature: str = "tensor", nodes=None, level=
     return tensor_grid(basis.distributions, int(nodes))
 
 
-def basis_of(model: Model, order: int, truncation: str = "total", q=None) -> Basis:
-    """The basis of ``model``'s random variables; refuses a model without any."""
+def basis_of(model: Model, order: int, truncation: str = "total", q=None, *,
+             quadrature: str = "tensor", nodes=None, level=None) -> Basis:
+    """The basis of ``model``'s random variables; refuses a model without any, and, before
+    any solve, an order or grid that needs more distinct values than a measured input
+    (``distribution = "data"``) has. ``quadrature``, ``nodes``, ``level``: the grid the
+    method integrates on, as for :func:`quadrature_grid` (default: :func:`default_grid`)."""
     if not model.distributions:
         raise OptionError(f"problem {model.name!r} has no random variables: nothing to propagate")
-    return Basis(list(model.distributions), order, truncation=truncation, q=q)
+    basis = Basis(list(model.inputs.germs), order, truncation=truncation, q=q)
+    _check_measured(model, basis, quadrature, nodes, level)
+    return basis
+
+
+def _check_measured(model: Model, basis: Basis, quadrature: str, nodes, level) -> None:
+    """Refuse a basis or grid beyond a data measure: ``n`` distinct values have orthogonal
+    polynomials up to degree ``n - 1`` and Gauss rules up to ``n`` nodes. The default tensor
+    grid needs no more than the degree (its rule of a data variable stops at the ``n``
+    points, where it is the measure itself: :func:`~mbuq.pce.quadrature.product_grid_counts`);
+    ``nodes=m`` needs ``m``, a Smolyak grid of level ``L`` its ``L + 1``-node rules."""
+    capped = [(j, polynomials.max_nodes(f)) for j, f in enumerate(basis.families)]
+    capped = [(j, top) for j, top in capped if top is not None]
+    if not capped:
+        return
+    # (nodes every data variable's rule needs, what needs them, why)
+    if quadrature == "smolyak":
+        lv = basis.order if level is None else int(level)
+        grid = (lv + 1, f"a Smolyak grid of level {lv}", f"its Gauss rules of up to {lv + 1} "
+                                                          "nodes")
+    elif nodes is not None:
+        grid = (int(nodes), f"nodes={int(nodes)}", f"{int(nodes)} Gauss nodes per variable")
+    elif np.prod(product_grid_counts(basis.distributions, basis.max_degrees)
+                 .astype(float)) > MAX_TENSOR_NODES:
+        lv = basis.order + 1
+        grid = (lv + 1, f"order {basis.order} with {basis.n_vars} random variables",
+                f"its default grid, a Smolyak grid of level {lv}, has Gauss rules of up to "
+                f"{lv + 1} nodes")
+    else:
+        grid = (0, "", "")
+    for j, top in capped:
+        family, degree = basis.families[j], int(basis.max_degrees[j])
+        dist, name = basis.distributions[j], model.random_variables[j]
+        source = f" ({dist.source})" if getattr(dist, "source", None) else ""
+        need, what, why = max([(degree + 1, f"order {basis.order}",
+                                f"polynomials of degree {degree}: n distinct values have "
+                                "orthogonal polynomials up to degree n - 1"), grid])
+        if need <= top:
+            continue
+        if top < family.points:  # a measure of many points: the terms mbuq computes
+            raise OptionError(
+                f"random variable {name}{source}: {what} needs {need} recurrence terms of "
+                f"its data measure ({why}); mbuq computes {top} (degree {top - 1}, "
+                f"{top}-node rules); use a lower order or fewer nodes")
+        raise OptionError(
+            f"random variable {name}{source} has {family.points} distinct measured values; "
+            f"{what} needs at least {need} ({why}); give more data, or a lower order"
+            + (" or a smaller grid" if need > degree + 1 else ""))
 
 
 @dataclass(eq=False)
@@ -86,7 +145,7 @@ class SpectralSetup:
     def build(cls, model: Model, basis: Basis, grid: Grid | None = None) -> SpectralSetup:
         grid = default_grid(basis) if grid is None else grid
         design, projector = projection_operator(basis, grid)
-        points = np.ascontiguousarray(basis.to_physical(grid.nodes).T)
+        points = np.ascontiguousarray(model.inputs.transform(basis.to_physical(grid.nodes).T))
         return cls(model, basis, grid, design, projector, points)
 
     @property
@@ -113,7 +172,7 @@ class SpectralSetup:
         """
         self.model.check_support()
         corners = self._corners()
-        probes = Probes.of(self.basis.distributions, self.grid.nodes)
+        probes = self._probes()
         checked = [self.points] + ([] if corners is None else [corners])
         n_checked = sum(block.shape[1] for block in checked)
         points = np.hstack(checked + [probes.points])
@@ -138,9 +197,19 @@ class SpectralSetup:
             return solution
         return _take(solution, self.n_nodes)
 
+    def _probes(self) -> Probes:
+        """The probes of the support, in physical values of each variable's marginal: with
+        copulas, the nodes' reach in each marginal's own germ bounds an unbounded one (a
+        Gaussian copula's support is the product of its marginals' supports)."""
+        law = self.model.inputs
+        if law.independent:
+            return Probes.of(self.basis.distributions, self.grid.nodes)
+        reach = np.column_stack([d.to_germ(row) for d, row in zip(law.marginals, self.points)])
+        return Probes.of(law.marginals, reach)
+
     def _corners(self):
         """Corners ``(n_random, 2^d)`` of the support of the bounded random variables."""
-        dists = self.basis.distributions
+        dists = self.model.inputs.marginals
         bounds = []
         for d in dists:
             low, high = d.support
@@ -238,6 +307,14 @@ class SpectralSetup:
         extra = {**model.settings(), **fields.pop("extra", {})}
         if estimate is not None:
             extra["error_estimate"] = dict(estimate.info)
+        law = model.inputs
+        if not law.independent:
+            extra["correlation"] = law.to_dict()["copulas"]
+            fields["warnings"] = tuple(fields.get("warnings", ())) + (
+                f"the random variables {list(law.correlated)} are correlated: their Sobol "
+                "indices are those of the independent germs of the Nataf map (in the order "
+                "of the variables, each beyond the ones before it), not of the correlated "
+                "variables themselves",)
         return PropagationResult(
             problem=model.name, method=method, order=self.basis.order,
             terms=self.basis.n_terms, wall_time_s=wall_time_s, results=results,

@@ -112,6 +112,7 @@ def control_problem_from(loader, name: str, description: str, parameters: list,
                           tuple(trajectory), bodies),
         control=control,
         robot=robot,
+        correlation=loader.correlation(random_variables),
     )
     check_mass_matrix(loader, problem)
     return problem

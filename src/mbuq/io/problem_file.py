@@ -38,7 +38,9 @@ from ..model.problem import (
     TimeGrid,
 )
 from ..pce.distributions import Normal, Uniform, distribution_from_dict
+from ..pce.inputs import GaussianCopula, check_correlation
 from .control_file import CONTROL_SECTIONS, check_mass_matrix, control_problem
+from .data_file import measured
 from .dynamics_file import energies, generalized_forces
 from .robot_file import robot_problem
 from .text_file import read_text
@@ -51,6 +53,7 @@ SECTIONS = (
     "description",
     "parameters",
     "germs",
+    "correlation",
     "coordinates",
     "constraints",
     "outputs",
@@ -116,6 +119,10 @@ def load(path) -> Problem:
 
 def loads(text: str, source: str = "<string>") -> Problem:
     """Parse and validate a problem given as TOML text; ``source`` names it in messages.
+
+    Files the text names (a measured input's ``file``, a robot's ``urdf``) are relative to
+    the directory of ``source`` when it is a path, else (``"<string>"``) to the current
+    directory.
 
     Examples
     --------
@@ -215,6 +222,8 @@ class _Loader:
         return number
 
     def distribution(self, key: str, spec: dict, names=None):
+        if spec.get("distribution") == "data":  # measured values: mbuq.io.data_file
+            return measured(self, key, spec, names)
         numbers = {}
         for k, v in spec.items():
             if k == "distribution":
@@ -291,6 +300,7 @@ class _Loader:
             analysis=self.analysis(),
             description=description,
             dynamics=dynamics,
+            correlation=self.correlation(random_variables),
         )
         if dynamics is not None:
             check_mass_matrix(self, problem)
@@ -332,6 +342,61 @@ class _Loader:
             out.append(RandomVariable(name, dist, "germs"))
             self.means[self.symbols[name]] = dist.mean
         return out
+
+    def correlation(self, random_variables) -> tuple:
+        """The Gaussian copulas of ``[correlation]``: one table (``variables``, ``matrix``)
+        or an array of tables ``[[correlation]]``, one per group of coupled variables."""
+        raw = self.data.get("correlation")
+        if raw is None:
+            return ()
+        tables = raw if isinstance(raw, list) else [raw]
+        names = [rv.name for rv in random_variables]
+        copulas, group_of = [], {}
+        for i, table in enumerate(tables):
+            key = f"correlation[{i}]" if isinstance(raw, list) else "correlation"
+            if not isinstance(table, dict):
+                raise self.err(key, table, "expected a table with 'variables' (names of random "
+                                           "variables) and 'matrix' (their correlation)")
+            unknown = sorted(set(table) - {"variables", "matrix"})
+            if unknown:
+                raise self.err(f"{key}.{unknown[0]}", table[unknown[0]],
+                               "unknown key; expected 'variables' and 'matrix'")
+            for required in ("variables", "matrix"):
+                if required not in table:
+                    raise self.err(f"[{key}]", None, f"'{required}' is required")
+            variables = table["variables"]
+            if not isinstance(variables, list) or len(variables) < 2 or \
+                    not all(isinstance(v, str) for v in variables):
+                raise self.err(f"{key}.variables", variables, "expected a list of at least two "
+                                                              "names of random variables")
+            for v in variables:
+                if v not in names:
+                    what = (f"{v!r} is declared in [{self.declared[v]}] but is not random"
+                            if v in self.declared else f"{v!r} is not declared")
+                    raise self.err(f"{key}.variables", variables,
+                                   f"{what}; a copula couples random variables (parameters "
+                                   f"with a distribution, germs): {names}")
+                if variables.count(v) > 1:
+                    raise self.err(f"{key}.variables", variables, f"{v!r} is named twice")
+                if v in group_of:
+                    raise self.err(f"{key}.variables", variables,
+                                   f"{v!r} is already coupled by {group_of[v]}; a variable "
+                                   "belongs to one copula (merge the two into one matrix)")
+                group_of[v] = key
+            matrix = table["matrix"]
+            if not isinstance(matrix, list) or not all(
+                    isinstance(row, list) and all(isinstance(x, (int, float))
+                                                  and not isinstance(x, bool) for x in row)
+                    for row in matrix):
+                raise self.err(f"{key}.matrix", matrix, f"expected a list of {len(variables)} "
+                                                        f"rows of {len(variables)} numbers")
+            try:
+                check_correlation(matrix, len(variables))
+            except ValueError as exc:
+                raise self.err(f"{key}.matrix", matrix,
+                               f"the correlation of {variables}: {exc}") from None
+            copulas.append(GaussianCopula(tuple(variables), tuple(map(tuple, matrix))))
+        return tuple(copulas)
 
     def parameters(self):
         raw = self.table("parameters")

@@ -122,6 +122,7 @@ def robot_problem(loader, name: str, description: str) -> Problem:
         analysis=loader.analysis("robot"),
         description=description,
         robot=spec,
+        correlation=loader.correlation(random_variables),
     )
 
 

@@ -15,14 +15,16 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..pce.multi_index import TRUNCATIONS
+from .answers import parse_probabilities, parse_thresholds
 from .dynamics import CONTROLLER_MODELS
 
 __all__ = ["Option", "OPTIONS", "ANALYSIS_KEYS", "METHOD_NAMES", "KINDS", "METHOD_KINDS",
            "analysis_keys", "methods_for", "TRUNCATIONS", "QUADRATURES",
-           "BACKENDS", "CONTROLLER_MODELS", "MOTIONS", "DEFAULT_ORDER", "DEFAULT_SAMPLES"]
+           "BACKENDS", "CONTROLLER_MODELS", "MOTIONS", "DEFAULT_ORDER", "DEFAULT_SAMPLES",
+           "DEFAULT_DRAWS", "DESIGNS", "SELECTORS"]
 
 #: The propagation methods, by name (the engine's registry implements each).
-METHOD_NAMES = ("galerkin", "projected-newton", "nisp", "regression", "monte-carlo")
+METHOD_NAMES = ("galerkin", "projected-newton", "nisp", "regression", "sparse", "monte-carlo")
 #: The problem kinds (``Problem.kind``), each propagated by one model of ``mbuq.models``.
 KINDS = ("kinematic", "control", "robot")
 #: Methods that apply to some kinds only (the models' intrusive schemes; tested to agree).
@@ -31,8 +33,15 @@ METHOD_KINDS = {"projected-newton": ("kinematic",)}
 DEFAULT_ORDER = 3
 #: Monte Carlo samples when neither the call nor the file gives a count.
 DEFAULT_SAMPLES = 10_000
+#: Draws from an expansion for its quantiles and exceedance probabilities.
+DEFAULT_DRAWS = 10**6
 QUADRATURES = ("tensor", "smolyak")
 BACKENDS = ("auto", "numba", "numpy")
+#: Experimental designs of the sparse method (germ space): Latin hypercube, scrambled
+#: Sobol points, independent draws.
+DESIGNS = ("lhs", "sobol", "random")
+#: Basis selection of the sparse method: least angle regression, orthogonal matching pursuit.
+SELECTORS = ("lars", "omp")
 #: Where a closed loop's motion comes from: its closed form (plant setting only) or
 #: integration (of each sample, or of the stochastic Galerkin state system).
 MOTIONS = ("closed-form", "integrate")
@@ -130,6 +139,10 @@ OPTIONS = {option.name: option for option in (
     Option("level", None, _integer(0), "NISP Smolyak level (default P)"),
     Option("oversampling", 3.0, _real(1.0, closed_low=True),
            "regression design points per basis term"),
+    Option("design", "lhs", _choice(DESIGNS),
+           "sparse: experimental design, lhs (Latin hypercube), sobol or random"),
+    Option("selector", "lars", _choice(SELECTORS),
+           "sparse: basis selection, lars (least angle regression) or omp"),
     Option("tol", 1e-9, _real(0.0), "relative Newton tolerance of the intrusive schemes",
            kinds=("kinematic",)),
     Option("max_iter", 50, _integer(1), "Newton iteration budget per time step",
@@ -138,7 +151,8 @@ OPTIONS = {option.name: option for option in (
     Option("seed", None, _integer(0),
            "seed of numpy's SeedSequence (default: fresh entropy, reported)"),
     Option("samples", DEFAULT_SAMPLES, _integer(1),
-           "Monte Carlo samples (with grid: values per random variable)"),
+           "Monte Carlo samples (with grid: values per random variable); sparse: design "
+           "points (default from the number of random variables)"),
     Option("grid", False, _flag, "Monte Carlo on all n^N combinations of n values per variable"),
     Option("drop_failed", False, _flag,
            "leave failed samples out of the statistics instead of stopping"),
@@ -150,6 +164,17 @@ OPTIONS = {option.name: option for option in (
            "of a local Dask cluster (default: one per CPU)", in_file=False),
     Option("executor", None, _executor, "local, dask or dask://HOST:PORT", in_file=False),
     Option("progress", None, _optional_flag, "progress bar on stderr (default: on a terminal)",
+           in_file=False),
+    # What a designer asks of any method (mbuq.model.answers; not in [analysis]: a file's
+    # defaults serve every run of a study, where they would multiply the cost)
+    Option("quantiles", (), parse_probabilities,
+           "probability levels in (0, 1) of the quantiles to report, e.g. 0.01,0.5,0.99",
+           in_file=False),
+    Option("exceed", (), parse_thresholds,
+           "probabilities of exceedance per time, e.g. theta3>1.2 or velocity.theta3<0.5",
+           in_file=False),
+    Option("draws", DEFAULT_DRAWS, _integer(1),
+           "draws from the expansion for quantiles and exceedances (PCE methods)",
            in_file=False),
     # Closed loops
     Option("controller_model", None, _choice(CONTROLLER_MODELS),

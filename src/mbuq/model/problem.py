@@ -27,6 +27,7 @@ import numpy as np
 import sympy
 
 from ..pce.distributions import Distribution
+from ..pce.inputs import InputLaw
 from .dynamics import DynamicsModel
 from .kernels import KernelSet
 from .robot_dynamics import RobotDynamicsModel
@@ -160,6 +161,9 @@ class Problem:
     #: Problems with a ``[robot]`` section: the URDF and its uncertain quantities
     #: (:class:`~mbuq.model.robot_spec.RobotSpec`).
     robot: object = None
+    #: Gaussian copulas coupling some random variables (``[correlation]``), a tuple of
+    #: :class:`~mbuq.pce.GaussianCopula`; empty: independent random variables.
+    correlation: tuple = ()
 
     # -- names and sizes ------------------------------------------------------
     @property
@@ -174,6 +178,12 @@ class Problem:
     def distributions(self) -> tuple[Distribution, ...]:
         """Distributions of the random variables, in :attr:`random_variable_names` order."""
         return tuple(rv.distribution for rv in self.random_variables)
+
+    @property
+    def inputs(self) -> InputLaw:
+        """The joint law of the random variables (:class:`~mbuq.pce.InputLaw`): their
+        marginals and the copulas of :attr:`correlation`."""
+        return InputLaw(self.random_variable_names, self.distributions, self.correlation)
 
     @property
     def coordinate_names(self) -> tuple[str, ...]:

@@ -68,7 +68,7 @@ def plant_forces_pc(problem, basis: Basis, motion: dict) -> np.ndarray:
         ``q``, ``qd``, ``qdd`` of shape ``(n_t, n)`` (in the plant setting
         q̈ = q̈_d - w).
     """
-    random = PolynomialChaos.inputs(basis)
+    random = problem.inputs.expansions(basis)
     s = problem.kernels.parameters(random)  # list of expansions, parameter order
     model = problem.dynamics_model
     n = len(problem.coordinates)

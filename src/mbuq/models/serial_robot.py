@@ -182,7 +182,7 @@ class SerialRobot(Model):
             # which PC arithmetic cannot do: project the node solution instead (the screen
             # solved every node in full), as for the open chains of KinematicChain.
             return setup.project_solution(screened), {"scheme": "projection at the nodes"}
-        random = PolynomialChaos.inputs(basis)
+        random = self.inputs.expansions(basis)
         times = np.zeros(1) if self.times is None else self.times
         with np.errstate(all="ignore"):
             try:

@@ -7,6 +7,7 @@ from .basis import Basis, as_basis
 from .distributions import (
     Beta,
     Distribution,
+    Empirical,
     Exponential,
     Gamma,
     Normal,
@@ -14,6 +15,7 @@ from .distributions import (
     distribution_from_dict,
 )
 from .expansion import PolynomialChaos
+from .inputs import GaussianCopula, InputLaw
 from .multi_index import hyperbolic, multi_indices, n_terms_total, tensor, total_order
 from .projection import fit, project
 from .quadrature import Grid, smolyak_grid, tensor_grid
@@ -27,7 +29,10 @@ __all__ = [
     "Beta",
     "Exponential",
     "Gamma",
+    "Empirical",
     "distribution_from_dict",
+    "GaussianCopula",
+    "InputLaw",
     "polynomials",
     "Basis",
     "as_basis",

@@ -29,6 +29,7 @@ class Basis:
         Truncation order ``P``.
     truncation : {"total", "tensor", "hyperbolic"}
         Multi-index set; total order (default) has ``(N_u + P)! / (N_u! P!)`` terms.
+        (:meth:`from_indices` builds a basis on an explicit set, ``"custom"``.)
     q : float, optional
         q-norm of the hyperbolic truncation, ``0 < q ≤ 1``.
     normalized : bool
@@ -78,7 +79,51 @@ class Basis:
         self.truncation = truncation
         self.q = None if q is None else float(q)
         self.normalized = bool(normalized)
-        self.multi_indices = multi_indices(len(self.distributions), order, truncation, q)
+        self._set_indices(multi_indices(len(self.distributions), order, truncation, q))
+
+    @classmethod
+    def from_indices(cls, distributions, indices, normalized: bool = False) -> Basis:
+        """A basis on an explicit multi-index set (a sparse expansion's selected terms).
+
+        Parameters
+        ----------
+        distributions : Distribution or sequence of Distribution
+            One per germ, as for :class:`Basis`.
+        indices : array_like of int, shape (n_terms, n_vars)
+            Distinct rows of non-negative degrees, the constant term (all zeros) first;
+            kept in the order given.
+        normalized : bool
+            As for :class:`Basis`.
+
+        Returns
+        -------
+        Basis
+            With ``truncation == "custom"``, ``q`` None and ``order`` the highest total
+            degree of the set; norms, evaluation, equality and :meth:`to_dict` work as for
+            any basis.
+        """
+        basis = cls(distributions, 0, normalized=normalized)
+        rows = np.asarray(indices)
+        if rows.ndim != 2 or rows.shape[1] != basis.n_vars or rows.shape[0] == 0 \
+                or not np.issubdtype(rows.dtype, np.integer):
+            raise ValueError(f"indices must be an integer array of shape (n_terms, "
+                             f"{basis.n_vars}), got {rows.dtype} of shape {rows.shape}")
+        if np.any(rows < 0):
+            raise ValueError("indices must be non-negative degrees")
+        if np.any(rows[0] != 0):
+            raise ValueError("the first multi-index must be the constant term (all zeros)")
+        if np.unique(rows, axis=0).shape[0] != rows.shape[0]:
+            raise ValueError("indices must be distinct rows")
+        rows = np.array(rows, dtype=np.int64)
+        rows.setflags(write=False)
+        basis.order = int(rows.sum(axis=1).max())
+        basis.truncation = "custom"
+        basis._set_indices(rows)
+        return basis
+
+    def _set_indices(self, indices: np.ndarray) -> None:
+        """Install the multi-index set and the squared norms of its polynomials."""
+        self.multi_indices = indices
         self.families = tuple(d.family for d in self.distributions)
         norms = np.ones(self.n_terms)
         for j, family in enumerate(self.families):

@@ -13,6 +13,11 @@ Exponential    Exp(1)                              Laguerre          shift + ξ/
 Gamma          Gamma(shape, 1)                     gen. Laguerre     shift + scale·ξ
 =============  ==================================  ================  ==================
 
+A measured input, ``Empirical(samples)`` (``distribution = "data"``), is the empirical
+distribution of its samples: germ ``(x - mean) / std`` of the data, and the polynomials
+orthogonal for the discrete measure of the standardized samples (arbitrary polynomial
+chaos), computed from that measure by the Stieltjes–Lanczos procedure.
+
 ``Beta(alpha, beta, low, high)`` uses the statistical shape parameters
 (scipy.stats.beta convention): the density on ``[low, high]`` is proportional to
 ``(x - low)**(alpha - 1) * (high - x)**(beta - 1)``. In the Jacobi weight
@@ -23,10 +28,11 @@ from __future__ import annotations
 
 import inspect
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import ClassVar
 
 import numpy as np
+from scipy.linalg import eigh_tridiagonal
 
 from ..errors import DistributionError
 
@@ -37,6 +43,7 @@ __all__ = [
     "Beta",
     "Exponential",
     "Gamma",
+    "Empirical",
     "distribution_from_dict",
 ]
 
@@ -67,23 +74,37 @@ class Family:
     Parameters
     ----------
     name : str
-        ``"legendre"``, ``"hermite"``, ``"jacobi"``, ``"laguerre"`` or
-        ``"genlaguerre"``.
+        ``"legendre"``, ``"hermite"``, ``"jacobi"``, ``"laguerre"``,
+        ``"genlaguerre"``, or ``"data"`` (the empirical measure of measured samples).
     a, b : float
         Family parameters: ``(a, b)`` of Jacobi's weight ``(1-x)^a (1+x)^b``;
         ``a`` is the ``α`` of the generalized Laguerre weight ``x^α e^{-x}``.
         Unused parameters are 0.
+    recurrence : tuple of (float, float)
+        ``"data"`` only: the monic recurrence coefficients ``(α_k, β_k)``,
+        ``k = 0..K-1``, of the discrete measure (``β_0 = 1``); empty for the Askey
+        families, whose coefficients are closed forms.
+    points : int
+        ``"data"`` only: the number of distinct points of the measure (its orthogonal
+        polynomials go up to degree ``points - 1``, its Gauss rules up to ``points``
+        nodes); 0 for the Askey families.
     """
 
     name: str
     a: float = 0.0
     b: float = 0.0
+    # Defaults keep the Askey families' equality as before; repr=False keeps a data
+    # family's repr short (its coefficients are in .recurrence).
+    recurrence: tuple = field(default=(), repr=False)
+    points: int = 0
 
     def __str__(self) -> str:
         if self.name == "jacobi":
             return f"jacobi({self.a:g}, {self.b:g})"
         if self.name == "genlaguerre":
             return f"genlaguerre({self.a:g})"
+        if self.name == "data":
+            return f"data({self.points} points)"
         return self.name
 
 
@@ -415,7 +436,342 @@ class Gamma(Distribution):
         }
 
 
-_BY_KIND = {cls.kind: cls for cls in (Uniform, Normal, Beta, Exponential, Gamma)}
+#: Most recurrence terms computed for a data measure of many distinct points: its
+#: polynomials up to degree 63 and Gauss rules up to 64 nodes (the default quadrature of
+#: order 31), far beyond what a measured input supports statistically.
+MAX_DATA_TERMS = 64
+
+
+#: Points of one block when many points are merged (its Lanczos vectors stay in cache).
+_MERGE_BLOCK = 4096
+
+
+def _stieltjes(points: np.ndarray, weights: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """Monic recurrence ``(α_k, β_k)``, ``k = 0..n-1``, of the discrete measure
+    ``Σ_i w_i δ(x - x_i)`` (distinct increasing ``points``, ``weights`` summing to 1;
+    ``β_0 = 1``).
+
+    The discrete Stieltjes procedure in its Lanczos form (:func:`_lanczos`). Many points
+    are first merged: the first ``n`` coefficients depend only on the moments up to degree
+    ``2n - 1``, which the ``n``-node Gauss rule of each block of consecutive points keeps
+    (to rounding), so blocks are replaced by their rules until few points are left
+    (W. Gautschi, *Orthogonal Polynomials: Computation and Approximation*, 2004, ch. 2,
+    on discrete measures). That costs the same
+    ``O(N n²)`` operations as one Lanczos run on all points but in cache-sized blocks:
+    5-8 times faster for 10⁵ points, coefficients equal to ~1e-14.
+
+    Not the raw-moment (Hankel) route of the original arbitrary polynomial chaos: the
+    Hankel matrix of the moments ``E[ξ^(i+j)]`` has a condition number growing
+    exponentially with the degree (like a Hilbert matrix: ~10¹⁵ near degree 10 even for
+    standardized data), so its Cholesky factor, and the polynomials from it, lose every
+    digit at the orders a PCE uses; the Lanczos vectors are orthonormal by construction.
+    """
+    x = np.asarray(points, dtype=float)
+    w = np.asarray(weights, dtype=float)
+    while x.size > _MERGE_BLOCK:
+        nodes, masses = [], []
+        for start in range(0, x.size, _MERGE_BLOCK):
+            bx, bw = x[start:start + _MERGE_BLOCK], w[start:start + _MERGE_BLOCK]
+            if bx.size <= n:  # already no more points than its rule would have
+                nodes.append(bx)
+                masses.append(bw)
+                continue
+            mass = float(bw.sum())
+            alpha, beta = _lanczos(bx, bw / mass, n)
+            rule, vectors = eigh_tridiagonal(alpha, np.sqrt(beta[1:]))
+            nodes.append(rule)
+            masses.append(mass * vectors[0] ** 2)
+        x, w = np.concatenate(nodes), np.concatenate(masses)
+    return _lanczos(x, w / w.sum(), n)
+
+
+def _lanczos(x: np.ndarray, w: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """The recurrence of :func:`_stieltjes` by Lanczos: ``q_k = √w · p̃_k(x)`` are the
+    orthonormal polynomials on the points as unit vectors, ``α_k = Σ x q_k²`` and
+    ``√β_{k+1} q_{k+1} = (x - α_k) q_k - √β_k q_{k-1}``, each new vector orthogonalized
+    twice more against all previous ones ("twice is enough"): the plain recurrence
+    loses orthogonality as soon as a Ritz value converges (an isolated extreme sample,
+    skewed data: coefficients then wrong in the first digit), this does not."""
+    q = np.sqrt(w)
+    basis = np.empty((n, x.size))
+    alpha, beta = np.empty(n), np.empty(n)
+    beta[0] = 1.0
+    previous, root = np.zeros_like(x), 0.0
+    for k in range(n):
+        basis[k] = q
+        alpha[k] = float(np.dot(x * q, q))
+        if k == n - 1:
+            break
+        r = (x - alpha[k]) * q - root * previous
+        for _ in range(2):
+            r -= basis[:k + 1].T @ (basis[:k + 1] @ r)
+        beta[k + 1] = float(np.dot(r, r))
+        root = math.sqrt(beta[k + 1])
+        previous, q = q, r / root
+    return alpha, beta
+
+
+class EmpiricalGerm:
+    """The standardized empirical distribution of a data input, scipy-like: ``pdf``,
+    ``cdf``, ``ppf``, ``mean``, ``var``, ``std``, ``support``, all in germ units.
+
+    ``cdf`` is the empirical CDF (the fraction of samples ``≤ z``) and ``ppf`` its
+    inverse (the smallest sample whose ``cdf`` reaches ``p``: always a measured value),
+    both exact for the measure the polynomials are orthogonal for. ``pdf`` has no exact
+    counterpart (the measure is discrete): it is a Gaussian kernel density of the samples
+    with Silverman's bandwidth ``0.9 min(1, IQR/1.34) N^(-1/5)`` (germ units), a
+    smoothing for plots only; no method of mbuq integrates or samples with it.
+
+    Parameters
+    ----------
+    points : ndarray
+        Distinct standardized sample values, increasing.
+    counts : ndarray of int
+        How many samples each point stands for.
+    """
+
+    def __init__(self, points: np.ndarray, counts: np.ndarray):
+        self.points = points
+        self.weights = counts / counts.sum()
+        self.n_samples = int(counts.sum())
+        # Integer cumulative counts divided once: cdf(points[i]) is exactly
+        # cumulative[i], so ppf(cdf(x)) returns x for every measured x.
+        self.cumulative = np.cumsum(counts) / self.n_samples
+        quartiles = self.ppf(np.array([0.25, 0.75]))
+        spread = min(1.0, float(quartiles[1] - quartiles[0]) / 1.34) or 1.0
+        self.bandwidth = 0.9 * spread * self.n_samples ** -0.2
+
+    def cdf(self, z):
+        """Fraction of the samples ``≤ z`` (germ units)."""
+        z = np.asarray(z, dtype=float)
+        index = np.searchsorted(self.points, z, side="right")
+        out = np.concatenate([[0.0], self.cumulative])[index]
+        return np.where(np.isnan(z), np.nan, out)
+
+    def ppf(self, p):
+        """The smallest standardized sample whose :meth:`cdf` is ``≥ p``; NaN outside
+        ``[0, 1]`` (``p = 0`` gives the smallest sample)."""
+        p = np.asarray(p, dtype=float)
+        index = np.minimum(np.searchsorted(self.cumulative, p, side="left"),
+                           self.points.size - 1)
+        out = self.points[index]
+        return np.where((p >= 0.0) & (p <= 1.0), out, np.nan)
+
+    def sf(self, z):
+        """Fraction of the samples ``> z``: ``1 - cdf(z)``."""
+        z = np.asarray(z, dtype=float)
+        index = np.searchsorted(self.points, z, side="right")
+        above = np.concatenate([[1.0], 1.0 - self.cumulative])[index]
+        return np.where(np.isnan(z), np.nan, above)
+
+    def isf(self, q):
+        """Inverse of :meth:`sf`: ``ppf(1 - q)``."""
+        return self.ppf(1.0 - np.asarray(q, dtype=float))
+
+    def pdf(self, z):
+        """Gaussian kernel density estimate at ``z`` (1 / germ unit); for plots only."""
+        z = np.asarray(z, dtype=float)
+        flat = z.reshape(-1)
+        out = np.empty(flat.size)
+        h = self.bandwidth
+        # Blocks of evaluation points keep the (block, points) array near 4e6 entries.
+        step = max(1, 4_000_000 // self.points.size)
+        for start in range(0, flat.size, step):
+            u = (flat[start:start + step, None] - self.points[None, :]) / h
+            out[start:start + step] = np.exp(-0.5 * u * u) @ self.weights
+        return (out / (h * math.sqrt(2.0 * math.pi))).reshape(z.shape)
+
+    def mean(self) -> float:
+        return float(self.points @ self.weights)
+
+    def var(self) -> float:
+        return float((self.points - self.mean()) ** 2 @ self.weights)
+
+    def std(self) -> float:
+        return math.sqrt(self.var())
+
+    def support(self) -> tuple[float, float]:
+        return float(self.points[0]), float(self.points[-1])
+
+
+class Empirical(Distribution):
+    """A measured input: the empirical distribution of ``samples`` (arbitrary PC).
+
+    The germ is the standardized value ``ξ = (x - mean) / std`` with the mean and the
+    population standard deviation of the samples (so ``loc = mean``, ``scale = std``,
+    germ mean 0 and variance 1). Its polynomials (family ``"data"``) are orthonormal for
+    the discrete measure with weight ``1/N`` at each standardized sample (coincident
+    samples merged, their weights added), from the recurrence that
+    :func:`_stieltjes` computes; a measure of ``n`` distinct values has them up to degree
+    ``n - 1`` and Gauss rules up to ``n`` nodes (the ``n``-node rule is the measure
+    itself). The classical standardisation of this family is the orthonormal one.
+
+    Sampling (:meth:`sample`, and so Monte Carlo) resamples the data with replacement,
+    i.e. draws from the empirical distribution: the very measure the basis is orthogonal
+    for and the Gauss rules integrate, so Monte Carlo and the PCE methods estimate the
+    same moments and converge to the same values. A kernel density would smooth the
+    data into a continuous law, but one that differs from the measure of the basis
+    (its variance exceeds the data's by the squared bandwidth) and depends on a
+    bandwidth chosen by a rule of thumb; the Monte Carlo baseline would then estimate
+    other moments than the expansion it checks. :attr:`germ`'s ``pdf`` is such a kernel
+    density, for plots only.
+
+    Parameters
+    ----------
+    samples : array_like, shape (N,)
+        Measured values in parameter units; finite, at least 2 distinct.
+    source : str, optional
+        Where the samples come from (e.g. ``"lengths.csv, column L1"``), for messages and
+        :meth:`to_dict`.
+
+    Raises
+    ------
+    DistributionError
+        For samples that are not a 1-D sequence of finite numbers, or with fewer than
+        2 distinct values.
+
+    Examples
+    --------
+    >>> from mbuq.pce import Empirical, polynomials
+    >>> d = Empirical([1.0, 2.0, 2.0, 3.0])
+    >>> d.mean, d.var, d.family
+    (2.0, 0.5, Family(name='data', a=0.0, b=0.0, points=3))
+    >>> nodes, weights = polynomials.gauss(d.family, 3)   # the measure itself
+    >>> d.to_physical(nodes).round(12).tolist(), weights.round(12).tolist()
+    ([1.0, 2.0, 3.0], [0.25, 0.5, 0.25])
+    """
+
+    kind = "data"
+
+    def __init__(self, samples, source: str | None = None):
+        if source is not None and not isinstance(source, str):
+            raise DistributionError(f"data distribution: source must be a string, got "
+                                    f"{source!r}")
+        self.source = source
+        owner = "data distribution" + (f" ({source})" if source else "")
+        try:
+            raw = np.asarray(samples)
+            values = np.array(raw, dtype=float)
+        except (TypeError, ValueError, OverflowError):
+            raise DistributionError(f"{owner}: samples must be a sequence of real numbers, "
+                                    f"got {_shorten(samples)}") from None
+        # Text ("1.5") would convert; booleans too: neither is a measured number.
+        if raw.dtype.kind in "USb" or values.ndim != 1:
+            raise DistributionError(f"{owner}: samples must be a 1-D sequence of real "
+                                    f"numbers, got {_shorten(samples)}")
+        bad = np.flatnonzero(~np.isfinite(values))
+        if bad.size:
+            raise DistributionError(f"{owner}: sample {int(bad[0])} is {float(values[bad[0]])}: "
+                                    f"measured values must be finite ({bad.size} are not)")
+        distinct = np.unique(values).size
+        if distinct < 2:
+            raise DistributionError(f"{owner}: {values.size} sample(s) with {distinct} "
+                                    "distinct value(s); a data distribution needs at least 2 "
+                                    "distinct values (a constant is a number, not a "
+                                    "distribution)")
+        with np.errstate(all="ignore"):
+            mean = float(np.mean(values))
+            variance = float(np.var(values))
+            std = math.sqrt(variance) if math.isfinite(variance) else math.inf
+            germ = (values - mean) / std
+        if not (math.isfinite(mean) and math.isfinite(std) and std > 0.0
+                and np.all(np.isfinite(germ))):
+            raise DistributionError(f"{owner}: the mean and standard deviation of the "
+                                    f"samples are not finite and positive in floating point "
+                                    f"(mean {mean:g}, std {std:g}); rescale the data (e.g. "
+                                    "other units)")
+        values.setflags(write=False)
+        germ.setflags(write=False)
+        self.samples = values
+        self._germ_samples = germ
+        self.loc, self.scale, self._var = mean, std, variance
+        # Distinct points in germ space (the recurrence's points), with their weights.
+        points, counts = np.unique(germ, return_counts=True)
+        points.setflags(write=False)
+        self._points, self._counts = points, counts
+        alpha, beta = _stieltjes(points, counts / values.size,
+                                 min(points.size, MAX_DATA_TERMS))
+        self.family = Family("data", recurrence=tuple(zip(alpha.tolist(), beta.tolist())),
+                             points=int(points.size))
+        self._hash = self._germ = None
+
+    germ_mean = 0.0
+    germ_var = 1.0
+
+    @property
+    def n_samples(self) -> int:
+        """Number of samples ``N``."""
+        return int(self.samples.size)
+
+    @property
+    def n_distinct(self) -> int:
+        """Number of distinct values: the most Gauss nodes (and polynomial degree + 1)."""
+        return int(self._points.size)
+
+    @property
+    def germ_support(self) -> tuple[float, float]:
+        return float(self._points[0]), float(self._points[-1])
+
+    @property
+    def support(self) -> tuple[float, float]:
+        """Smallest and largest measured value (parameter units)."""
+        return float(self.samples.min()), float(self.samples.max())
+
+    @property
+    def mean(self) -> float:
+        """Mean of the samples (parameter units)."""
+        return self.loc
+
+    @property
+    def var(self) -> float:
+        """Population variance of the samples (squared parameter units)."""
+        return self._var
+
+    @property
+    def germ(self) -> EmpiricalGerm:
+        """The standardized empirical distribution (:class:`EmpiricalGerm`)."""
+        if self._germ is None:
+            self._germ = EmpiricalGerm(self._points, self._counts)
+        return self._germ
+
+    def _draw_germ(self, rng, n):
+        return self._germ_samples[rng.integers(0, self.samples.size, n)]
+
+    def sample(self, n: int, rng=None) -> np.ndarray:
+        """Resample ``n`` measured values with replacement (parameter units): the same
+        draws as :meth:`sample_germ` with the same generator, as measured (not mapped
+        back from the germ, which could differ in the last bit)."""
+        rng = np.random.default_rng(rng)
+        return self.samples[rng.integers(0, self.samples.size, _sample_count(n))]
+
+    def to_dict(self) -> dict:
+        out = {"distribution": "data", "samples": self.samples.tolist()}
+        if self.source is not None:
+            out["source"] = self.source
+        return out
+
+    def __repr__(self) -> str:
+        low, high = self.support
+        source = f", source={self.source!r}" if self.source is not None else ""
+        return (f"Empirical(samples=<{self.n_samples} values in [{low:.6g}, {high:.6g}], "
+                f"{self.n_distinct} distinct>{source})")
+
+    # Equal when the samples are the same multiset (the measure): the source is a label.
+    def __eq__(self, other) -> bool:
+        return type(other) is type(self) and (
+            other is self or np.array_equal(np.sort(other.samples), np.sort(self.samples)))
+
+    def __hash__(self) -> int:
+        if self._hash is None:
+            self._hash = hash(("Empirical", np.sort(self.samples).tobytes()))
+        return self._hash
+
+
+def _shorten(value) -> str:
+    text = repr(value)
+    return text if len(text) <= 80 else text[:77] + "..."
+
+_BY_KIND = {cls.kind: cls for cls in (Uniform, Normal, Beta, Exponential, Gamma, Empirical)}
 
 
 def distribution_from_dict(spec: dict) -> Distribution:

@@ -15,6 +15,11 @@ Classical standardisations (the thesis's):
 - Jacobi ``P_n^(a,b)``: ``P_n(1) = binom(n+a, n)``; norm
   ``Γ(n+a+1) Γ(n+b+1) / (Γ(n+a+b+1) n! (2n+a+b+1) B(a+1, b+1))`` under the
   normalised weight ``(1-x)^a (1+x)^b / (2^(a+b+1) B(a+1, b+1))``.
+- data (the empirical measure of measured samples, :class:`~mbuq.pce.Empirical`): no
+  classical form; its classical standardisation is the orthonormal one (norm 1, positive
+  leading coefficient). Its recurrence is the one stored in the family; a measure of
+  ``n`` distinct points has polynomials up to degree ``n - 1`` and Gauss rules up to
+  ``n`` nodes, and asking for more is a :class:`~mbuq.errors.DistributionError`.
 """
 
 from __future__ import annotations
@@ -25,6 +30,7 @@ import numpy as np
 from scipy import special
 from scipy.linalg import eigh_tridiagonal
 
+from ..errors import DistributionError
 from .distributions import Family
 
 __all__ = [
@@ -34,6 +40,7 @@ __all__ = [
     "norms",
     "leading_sign",
     "gauss",
+    "max_nodes",
 ]
 
 
@@ -63,11 +70,43 @@ def _recurrence(family: Family, n: int) -> tuple[np.ndarray, np.ndarray]:
             beta[0] = 1.0
         if n > 1:
             beta[1] = 4.0 * (1.0 + a) * (1.0 + b) / ((2.0 + a + b) ** 2 * (3.0 + a + b))
+    elif family.name == "data":
+        _check_terms(family, n, f"{n} recurrence terms")
+        alpha = np.array([c[0] for c in family.recurrence[:n]])
+        beta = np.array([c[1] for c in family.recurrence[:n]])
     else:  # pragma: no cover - Family is built only by the distributions
         raise ValueError(f"unknown polynomial family {family.name!r}")
     alpha.setflags(write=False)
     beta.setflags(write=False)
     return alpha, beta
+
+
+def max_nodes(family: Family) -> int | None:
+    """The most Gauss nodes (= highest polynomial degree + 1) ``family`` has: the number of
+    distinct points of a data measure (at most the recurrence terms computed for it,
+    :data:`~mbuq.pce.distributions.MAX_DATA_TERMS`); ``None`` (no limit) for the Askey
+    families."""
+    if family.name == "data":
+        return len(family.recurrence)
+    return None
+
+
+def _check_terms(family: Family, n: int, what: str) -> None:
+    """Refuse ``n`` recurrence terms (``what`` says what needs them) beyond a data
+    measure's."""
+    available = len(family.recurrence)
+    if n <= available:
+        return
+    if available < family.points:
+        raise DistributionError(
+            f"{what}: mbuq computes the polynomials of a data measure of {family.points} "
+            f"distinct values up to degree {available - 1} (Gauss rules up to {available} "
+            "nodes); use a lower order or fewer nodes")
+    raise DistributionError(
+        f"{what}: needs at least {n} distinct samples, but the data measure has "
+        f"{family.points}: its orthogonal polynomials go up to degree {family.points - 1}, "
+        f"its Gauss rules up to {family.points} nodes; give more data, or a lower order or "
+        "fewer nodes")
 
 
 def recurrence(family: Family, n: int) -> tuple[np.ndarray, np.ndarray]:
@@ -86,7 +125,10 @@ def evaluate_orthonormal(family: Family, order: int, x) -> np.ndarray:
     family's probability weight.
     """
     x = np.asarray(x, dtype=float)
-    alpha, beta = recurrence(family, order + 2)
+    if family.name == "data":
+        _check_terms(family, order + 1, f"polynomials up to degree {order}")
+    # Degree ``order`` uses α_0..α_{order-1} and β_1..β_order: order + 1 terms.
+    alpha, beta = recurrence(family, order + 1)
     sqrt_beta = np.sqrt(beta)
     out = np.empty((order + 1,) + x.shape)
     out[0] = 1.0
@@ -102,6 +144,8 @@ def _classical_norms(family: Family, order: int) -> np.ndarray:
     n = np.arange(order + 1, dtype=float)
     if family.name == "legendre":
         h = 1.0 / (2.0 * n + 1.0)
+    elif family.name == "data":
+        h = np.ones_like(n)  # no classical form: the orthonormal polynomials
     elif family.name == "hermite":
         h = special.factorial(n)
     elif family.name == "laguerre":
@@ -199,4 +243,6 @@ def gauss(family: Family, n: int) -> tuple[np.ndarray, np.ndarray]:
     n = int(n)
     if n < 1:
         raise ValueError(f"a Gauss rule needs at least 1 node, got n={n}")
+    if family.name == "data":
+        _check_terms(family, n, f"a {n}-node Gauss rule")
     return _gauss(family, n)

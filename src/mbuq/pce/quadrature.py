@@ -1,11 +1,12 @@
 """Multivariate quadrature in germ space: tensor Gauss grids and Smolyak sparse grids.
 
-Both work for any mix of Askey families, one Gauss rule per variable. Weights
-are for the joint probability density of the germs, so they sum to 1.
+Both work for any mix of Askey families and data measures, one Gauss rule per variable.
+Weights are for the joint probability density of the germs, so they sum to 1.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from math import comb
 
@@ -15,7 +16,7 @@ from . import polynomials
 from .distributions import Distribution
 
 __all__ = ["Grid", "tensor_grid", "smolyak_grid", "gauss", "product_grid", "MAX_TENSOR_NODES",
-           "smolyak_size", "product_grid_size"]
+           "smolyak_size", "product_grid_size", "product_grid_counts"]
 
 #: Largest tensor grid :func:`product_grid` builds before it switches to a Smolyak grid.
 MAX_TENSOR_NODES = 20_000
@@ -159,14 +160,30 @@ def _sparse_compositions(total: int, d: int):
     yield from parts(total, 0)
 
 
+def product_grid_counts(distributions, degrees) -> np.ndarray:
+    """Nodes per variable of :func:`product_grid`'s tensor grid: ``2 p_j + 1`` for highest
+    degree ``p_j``, but at most the ``n_j`` distinct points of a data measure. Its
+    ``n_j``-node Gauss rule is the measure itself (the points, with their frequencies as
+    weights), so an inner product over it is exact, not an approximation; a larger rule
+    does not exist."""
+    families = _families(distributions)
+    counts = np.broadcast_to(2 * np.asarray(degrees, dtype=int) + 1, (len(families),)).copy()
+    for j, family in enumerate(families):
+        top = polynomials.max_nodes(family)
+        if top is not None:
+            counts[j] = min(counts[j], top)
+    return counts
+
+
 def product_grid(basis, smolyak_level: int, max_nodes: int | None = None) -> Grid:
     """The grid of inner products with the terms of ``basis``: a tensor Gauss grid of
     ``2 p_j + 1`` nodes in variable ``j`` (``p_j`` its highest degree; exact to degree
-    ``4 p_j + 1``), or, when that grid would exceed ``max_nodes`` (default
-    :data:`MAX_TENSOR_NODES`), a Smolyak grid of ``smolyak_level`` (polynomial, not
-    exponential, growth with the number of variables)."""
+    ``4 p_j + 1``; a data measure's: at most its points, :func:`product_grid_counts`), or,
+    when that grid would exceed ``max_nodes`` (default :data:`MAX_TENSOR_NODES`), a
+    Smolyak grid of ``smolyak_level`` (polynomial, not exponential, growth with the
+    number of variables)."""
     limit = MAX_TENSOR_NODES if max_nodes is None else max_nodes
-    counts = 2 * basis.max_degrees + 1
+    counts = product_grid_counts(basis.distributions, basis.max_degrees)
     if np.prod(counts.astype(float)) <= limit:
         return tensor_grid(basis.distributions, counts)
     return smolyak_grid(basis.distributions, smolyak_level)
@@ -175,7 +192,11 @@ def product_grid(basis, smolyak_level: int, max_nodes: int | None = None) -> Gri
 # -- sizes, without building ------------------------------------------------------------
 def _symmetric(family) -> bool:
     """Whether the family's Gauss rules are symmetric about 0 (every odd rule holds 0,
-    which is also the one-node rule's node)."""
+    which is also the one-node rule's node). A data measure is when every ``α_k``
+    vanishes (data symmetric about their mean), to below the 1e-12 to which
+    :func:`smolyak_grid` merges nodes; measured data almost never are."""
+    if family.name == "data":
+        return all(abs(alpha) < 1e-12 for alpha, _ in family.recurrence)
     return family.name in ("legendre", "hermite") or \
         (family.name == "jacobi" and family.a == family.b)
 
@@ -236,8 +257,7 @@ def product_grid_size(distributions, max_degree: int, smolyak_level: int,
     """``(kind, nodes, built)`` of :func:`product_grid` for a basis whose highest degree
     in every variable is ``max_degree``, without building it (see :func:`smolyak_size`)."""
     limit = MAX_TENSOR_NODES if max_nodes is None else max_nodes
-    d = len(_families(distributions))
-    tensor = (2 * int(max_degree) + 1) ** d
+    tensor = math.prod(int(c) for c in product_grid_counts(distributions, int(max_degree)))
     if tensor <= limit:
         return "tensor", tensor, tensor
     nodes, built = smolyak_size(distributions, smolyak_level)

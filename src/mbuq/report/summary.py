@@ -40,9 +40,15 @@ def describe_problem(problem) -> str:
             lines.append(f"  {p.name} = {_expr(p.definition)}   (nominal {_num(value)})")
     lines.append("")
     lines.append(f"Random variables ({len(problem.random_variables)}), in sampling order:")
+    correlated = set(problem.inputs.correlated)
     for rv in problem.random_variables:
+        family = "hermite (its Nataf germ)" if rv.name in correlated else rv.distribution.family
         lines.append(f"  {rv.name} ~ {rv.distribution!r}   [{rv.section}], "
-                     f"polynomials: {rv.distribution.family}")
+                     f"polynomials: {family}")
+    for copula in problem.correlation:
+        rows = "; ".join(" ".join(f"{v:g}" for v in row) for row in copula.matrix)
+        lines.append(f"  Gaussian copula over {list(copula.variables)}: correlation of the "
+                     f"normal scores [{rows}]")
     if not problem.random_variables:
         lines.append("  (none: the problem is deterministic)")
     lines.append("")

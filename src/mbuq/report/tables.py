@@ -75,21 +75,25 @@ def _relative(value: float) -> str:
 def format_result(result) -> str:
     """A table per level: quantity, mean, std, and the MC standard errors or the
     largest Sobol total index and the estimated relative errors of mean and std (PCE
-    methods; ``!`` above 1e-3), then the result's warnings."""
+    methods; ``!`` above 1e-3), the quantiles asked for (``q0.01``, ...), then the
+    exceedance probabilities asked for and the result's warnings."""
     lines = _header(result)
     mc = result.method == "monte-carlo"
     timed = result.time is not None
     estimated = any(getattr(q, "error_estimate", None) is not None
                     for qs in result.results.values() for q in qs.values())
+    keys = _quantile_keys(result)
     columns = ["mean", "std"]
     if timed:
         columns.append("max std")
     columns += ["stderr(mean)", "stderr(std)"] if mc else ["top Sobol total"]
     if estimated:
         columns += ["est.err(mean)", "est.err(std)"]
+    columns += [f"q{k}" for k in keys]
     name_width = max([len(level) for level in result.results]
                      + [len(n) + 2 for qs in result.results.values() for n in qs])
-    rows = {level: [(name, _row(q, timed, mc, estimated)) for name, q in quantities.items()]
+    rows = {level: [(name, _row(q, timed, mc, estimated) + _quantile_cells(q, keys))
+                    for name, q in quantities.items()]
             for level, quantities in result.results.items()}
     # Every column is as wide as its longest entry (a Sobol index names a random
     # variable, e.g. a robot's "elbow_joint.origin.z"), and at least 16.
@@ -109,6 +113,7 @@ def format_result(result) -> str:
                      "over time, relative to max|mean| (floored by max std) and to max std; "
                      f"! above {RELATIVE_FLAG:g}: not converged to that accuracy, raise the "
                      "order")
+    lines += _answers(result, keys)
     for warning in getattr(result, "warnings", ()):
         lines.append(f"warning: {warning}")
     return "\n".join(lines)
@@ -129,6 +134,67 @@ def _row(q, timed: bool, mc: bool, estimated: bool) -> list:
         relative = relative_error_estimate(q)
         row += ["-", "-"] if relative is None else [_relative(r) for r in relative]
     return row
+
+
+def _quantile_keys(result) -> list:
+    """The probability levels of the quantiles the result was asked for, as keys."""
+    for quantities in result.results.values():
+        for q in quantities.values():
+            if getattr(q, "quantiles", None):
+                return list(q.quantiles)
+    return []
+
+
+def _quantile_cells(q, keys) -> list:
+    quantiles = getattr(q, "quantiles", None) or {}
+    return [_number(np.atleast_1d(quantiles[k])[-1]) if k in quantiles else "-" for k in keys]
+
+
+def _probability(p, se) -> str:
+    return f"{_number(p)} ± {float(se):.2g}"
+
+
+def _answers(result, keys) -> list:
+    """The lines under the table: where the quantiles come from, and the exceedance
+    probabilities (one configuration: the value; over a motion: the largest over time,
+    when, and at the final time)."""
+    info = result.extra.get("answers")
+    if not info:
+        return []
+    if info.get("from") == "expansion":
+        source = (f"{info['draws']:,} draws of the expansion (seed {info['seed']}); their "
+                  "errors are the sampling errors of the draws, not the expansion's")
+    else:
+        source = f"{info['samples']:,} Monte Carlo samples"
+        if "effective_samples" in info:
+            source += (f" (a grid: standard errors and intervals as for "
+                       f"{info['effective_samples']:.6g} independent samples)")
+    found = [(level, name, spec, value)
+             for level, quantities in result.results.items()
+             for name, q in quantities.items()
+             for spec, value in (getattr(q, "exceedance", None) or {}).items()]
+    what = " and ".join(w for w, asked in (("quantiles", keys), ("exceedances", found))
+                        if asked)
+    lines = ["", f"{what} from {source}"]
+    if keys:
+        lines.append("q<p>: the quantile of probability p"
+                     + (" at the final time" if result.time is not None else "")
+                     + f"; {100 * info['confidence']:g} % order-statistic intervals in "
+                     "--json (quantiles_interval)")
+    if found:
+        lines.append("exceedance probabilities (frequency ± standard error):")
+        width = max(len(f"{spec} ({level})") for level, _, spec, _ in found) + 2
+        t = None if result.time is None else np.asarray(result.time, dtype=float)
+        for level, _, spec, value in found:
+            p, se = np.atleast_1d(value["probability"]), np.atleast_1d(value["stderr"])
+            what = f"{spec} ({level})"
+            if t is None:
+                lines.append(f"  {what:<{width}}P = {_probability(p[0], se[0])}")
+            else:
+                i = int(np.nanargmax(p)) if np.any(np.isfinite(p)) else 0
+                lines.append(f"  {what:<{width}}max P = {_probability(p[i], se[i])} at t = "
+                             f"{t[i]:g} s; final P = {_probability(p[-1], se[-1])}")
+    return lines
 
 
 def _estimator(result) -> str:
