@@ -149,7 +149,8 @@ def plot(results, path: pathlib.Path) -> None:
                                      (axes[1, column], 6, "deterministic solves")):
             for method, marker in (("sparse", "o-"), ("monte-carlo", "s--"),
                                    ("galerkin (Smolyak)", "^:"), ("nisp (Smolyak)", "v:")):
-                points = [(r[x_index], max(r[4], 1e-16)) for r in rows if r[0] == method]
+                points = sorted((r[x_index], max(r[4], 1e-16)) for r in rows
+                                if r[0] == method)
                 if points:
                     x, e = zip(*points)
                     ax.loglog(x, e, marker, label=method)

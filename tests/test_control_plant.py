@@ -93,7 +93,8 @@ def test_monte_carlo_within_confidence_intervals(scara, reference, motion, sampl
 
 
 def test_unknown_method_lists_the_control_methods(scara):
-    with pytest.raises(ValueError, match=r"\['galerkin', 'monte-carlo', 'nisp', 'regression'\]"):
+    methods = r"\['galerkin', 'monte-carlo', 'nisp', 'regression', 'sparse'\]"
+    with pytest.raises(ValueError, match=methods):
         propagate(scara, "projected-newton")
     with pytest.raises(ValueError, match="closed-form"):
         propagate(scara, "galerkin", controller_model="nominal", motion="closed-form")

@@ -52,6 +52,14 @@ def close(a, b, scale=1.0):
     np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-12 * scale + 1e-300)
 
 
+def exact(a, b):
+    # An evaluation of a reshaped or stacked expansion is the same sum over the basis, but
+    # numpy (2.4) may take it in another order for another memory layout: equal to a few
+    # ulps of the largest term.
+    b = np.asarray(b)
+    np.testing.assert_allclose(a, b, rtol=1e-14, atol=1e-14 * np.abs(b).max(initial=0) + 1e-300)
+
+
 HYPOTHESIS = settings(max_examples=40, deadline=None)
 
 
@@ -96,22 +104,23 @@ def test_deterministic_constants(data, shape, c, d):
 def test_stacking_indexing_reshaping(data):
     x, y = data.draw(pc_of((2, 3))), data.draw(pc_of((2, 3)))
     vx, vy = x(POINTS), y(POINTS)  # (n_points, 2, 3)
-    np.testing.assert_array_equal(np.stack([x, y])(POINTS), np.stack([vx, vy], axis=1))
+    # Equal to rounding: numpy may sum the stacked evaluation in another order (1 ulp).
+    close(np.stack([x, y])(POINTS), np.stack([vx, vy], axis=1), np.abs(vx).max())
     close(np.stack([x, y], axis=-1)(POINTS), np.stack([vx, vy], axis=-1), np.abs(vx).max())
     close(np.concatenate([x, y], axis=1)(POINTS), np.concatenate([vx, vy], axis=2),
           np.abs(vx).max() + np.abs(vy).max())
-    np.testing.assert_array_equal(x[1](POINTS), vx[:, 1])
-    np.testing.assert_array_equal(x[:, 2](POINTS), vx[:, :, 2])
-    np.testing.assert_array_equal(x[1, ::-1](POINTS), vx[:, 1, ::-1])
-    np.testing.assert_array_equal(x.reshape(3, 2)(POINTS), vx.reshape(-1, 3, 2))
-    np.testing.assert_array_equal(np.reshape(x, 6)(POINTS), vx.reshape(-1, 6))
-    np.testing.assert_array_equal(x.T(POINTS), np.swapaxes(vx, 1, 2))
-    np.testing.assert_array_equal(np.transpose(x)(POINTS), np.swapaxes(vx, 1, 2))
-    np.testing.assert_array_equal(np.moveaxis(x, 0, -1)(POINTS), np.moveaxis(vx, 1, -1))
-    np.testing.assert_array_equal(np.swapaxes(x, 0, 1)(POINTS), np.swapaxes(vx, 1, 2))
-    np.testing.assert_array_equal(np.expand_dims(x, 1)(POINTS), vx[:, :, None, :])
-    np.testing.assert_array_equal(np.squeeze(np.expand_dims(x, 0))(POINTS), vx)
-    np.testing.assert_array_equal(np.broadcast_to(x[0], (4, 3))(POINTS),
+    exact(x[1](POINTS), vx[:, 1])
+    exact(x[:, 2](POINTS), vx[:, :, 2])
+    exact(x[1, ::-1](POINTS), vx[:, 1, ::-1])
+    exact(x.reshape(3, 2)(POINTS), vx.reshape(-1, 3, 2))
+    exact(np.reshape(x, 6)(POINTS), vx.reshape(-1, 6))
+    exact(x.T(POINTS), np.swapaxes(vx, 1, 2))
+    exact(np.transpose(x)(POINTS), np.swapaxes(vx, 1, 2))
+    exact(np.moveaxis(x, 0, -1)(POINTS), np.moveaxis(vx, 1, -1))
+    exact(np.swapaxes(x, 0, 1)(POINTS), np.swapaxes(vx, 1, 2))
+    exact(np.expand_dims(x, 1)(POINTS), vx[:, :, None, :])
+    exact(np.squeeze(np.expand_dims(x, 0))(POINTS), vx)
+    exact(np.broadcast_to(x[0], (4, 3))(POINTS),
                                   np.broadcast_to(vx[:, None, 0], (17, 4, 3)))
     scale = np.abs(vx).max(initial=1) * 6
     close(np.sum(x)(POINTS), vx.sum(axis=(1, 2)), scale)
@@ -119,9 +128,9 @@ def test_stacking_indexing_reshaping(data):
     close(x.sum(axis=-1)(POINTS), vx.sum(axis=2), scale)
     close(np.mean(x, axis=1)(POINTS), vx.mean(axis=2), scale)
     condition = np.array([True, False, True])
-    np.testing.assert_array_equal(np.where(condition, x, y)(POINTS), np.where(condition, vx, vy))
+    exact(np.where(condition, x, y)(POINTS), np.where(condition, vx, vy))
     assert len(x) == 2 and x.shape == (2, 3) and x.ndim == 2 and x.size == 6
-    np.testing.assert_array_equal(np.stack(list(x))(POINTS), vx)
+    exact(np.stack(list(x))(POINTS), vx)
 
 
 def test_setitem_copy_and_like():

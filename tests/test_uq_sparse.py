@@ -23,7 +23,7 @@ from conftest import EXAMPLES
 from mbuq.cli import EXIT_OK, EXIT_USAGE, main
 from mbuq.engine.budget import BudgetError
 from mbuq.engine.methods import budget_of
-from mbuq.engine.sparse import default_samples, minimum_samples
+from mbuq.engine.sparse import MAX_CANDIDATE_BYTES, default_samples, minimum_samples
 from mbuq.errors import MissingDependencyError, OptionError
 from mbuq.pce import Basis
 from reference import fourbar
@@ -256,8 +256,10 @@ def test_the_budget_counts_the_design_and_refuses_a_huge_one(fourbar_2d):
     estimate = budget_of(fourbar_2d, "sparse", order=3)
     assert "samples=30 (default for 2 variables)" in estimate.what
     assert estimate.memory["candidate matrix and working copies"] > 0
-    with pytest.raises(BudgetError, match=r"order-1 candidate matrix .* expected at most "
-                                          r"5 592 405 samples"):
+    # 3 terms of order 1 (2 variables) x 8 bytes per point within the cap.
+    most = f"{MAX_CANDIDATE_BYTES // (3 * 8):,}".replace(",", " ")
+    with pytest.raises(BudgetError, match=rf"order-1 candidate matrix .* expected at most "
+                                          rf"{most} samples"):
         budget_of(fourbar_2d, "sparse", samples=10**8)
 
 

@@ -223,7 +223,8 @@ def _add_run(sub) -> None:
     p.add_argument("--truncation", choices=TRUNCATIONS, help=doc("truncation"))
     p.add_argument("--q", type=float, metavar="Q", help=doc("q"))
     p.add_argument("--samples", type=_whole_number, help=doc("samples") + " (default: the "
-                   f"file's, else {OPTIONS['samples'].default}; 1e6 is accepted)")
+                   f"file's, else {OPTIONS['samples'].default} for Monte Carlo; 1e6 is "
+                   "accepted)")
     p.add_argument("--seed", type=int, help=doc("seed"))
     p.add_argument("--grid", action="store_true", default=None, help=doc("grid"))
     p.add_argument("--drop-failed", action="store_true", default=None, help=doc("drop_failed"))

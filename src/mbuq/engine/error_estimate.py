@@ -32,6 +32,15 @@ estimate of their errors (absolute, per time step; see ``docs/decisions.md``,
     (closed loops): leave-one-out refits in closed form,
     ``c^(-i) = c - G[:, i] r_i / (1 - h_i)``, and the jackknife standard error
     of the mean and std they give.
+``loo``, the ``sparse`` method (:mod:`mbuq.engine.sparse`), computed with its selection
+    at no extra solve: ``e = sqrt(T · PRESS / N)`` with ``PRESS = Σ_i (r_i / (1 - h_i))²``
+    of the quantity's least-squares fit and Chapelle's factor
+    ``T = N / (N - k) (1 + tr((ΨᵀΨ)⁻¹))``, the leave-one-out estimate of the surrogate's
+    L2 error ``‖f - f̂‖``; it bounds both ``|E f - E f̂|`` (Cauchy-Schwarz) and
+    ``|σ_f - σ_f̂|`` (the triangle inequality for the centred functions), so the mean's and
+    the std's estimates are both ``e`` — conservative for the std, whose error is nearer
+    ``e² / (2σ)`` for a converged fit. No Gauss reference is solved: with many variables its
+    grid would cost more than the design.
 """
 
 from __future__ import annotations

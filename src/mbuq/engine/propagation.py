@@ -24,8 +24,9 @@ def propagate(problem, method: str | None = None, **options) -> PropagationResul
     method : str, optional
         ``"galerkin"`` (intrusive stochastic Galerkin, the default),
         ``"projected-newton"`` (the thesis's scheme; kinematic chains),
-        ``"nisp"`` (quadrature projection), ``"regression"`` (least squares) or
-        ``"monte-carlo"``. Default: the problem file's ``[analysis] method``.
+        ``"nisp"`` (quadrature projection), ``"regression"`` (least squares),
+        ``"sparse"`` (least squares on selected terms) or ``"monte-carlo"``.
+        Default: the problem file's ``[analysis] method``.
     **options
         The method's options (:data:`mbuq.engine.methods.METHODS`), the model's
         (e.g. ``controller_model`` of a closed loop) and those of its intrusive

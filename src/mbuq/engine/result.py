@@ -278,7 +278,8 @@ class PropagationResult:
         quantity = self[level, name]
         if quantity.coefficients is None or self.basis is None:
             raise ValueError(f"a {self.method} result has no polynomial chaos expansion; "
-                             "use a PCE method (galerkin, projected-newton, nisp, regression)")
+                             "use a PCE method (galerkin, projected-newton, nisp, regression, "
+                             "sparse)")
         return PolynomialChaos(np.asarray(quantity.coefficients, dtype=float), self.basis)
 
     def sample(self, n: int, seed=None) -> dict:

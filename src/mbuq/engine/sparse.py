@@ -19,8 +19,9 @@ and q-norm by leave-one-out cross-validation (Blatman & Sudret 2011, "hybrid LAR
    the leave-one-out error in closed form, ``mean_i (r_i / (1 - h_i))²`` (PRESS, ``h`` the
    leverages), times Chapelle's correction ``T = N / (N - k) · (1 + tr((ΨᵀΨ)⁻¹))`` for
    ``k`` terms and ``N`` points, relative to the response's variance. The active set with
-   the smallest corrected error is kept; the path is computed for 32 steps and doubled
-   while the minimum lies in its last 40 %. Over a motion the selection runs on the
+   the smallest corrected error is kept, of at most :func:`most_terms` (``N / 2``) terms;
+   the path is computed for 32 steps (or twice the quantity's last set) and doubled while
+   the minimum lies in its last 40 %. Over a motion the selection runs on the
    principal components of the quantity's centred time series (those carrying all but
    1e-14 of its variance, at most :data:`MAX_COMPONENTS`; Blatman & Sudret 2013), and the
    quantity's set is the union of theirs; its least-squares fit at every time step and
@@ -106,9 +107,10 @@ def most_terms(n_points: int) -> int:
     """Most terms (the constant included) a selected set may have: half the design points.
 
     Near interpolation the leave-one-out error of a set selected on the same points is
-    biased low — on the 8-link arm of the tests, OMP's corrected error falls by three
-    orders of magnitude between ``0.95 N`` and ``N`` terms while the surrogate's true error
-    grows — so the paths stop at ``N / 2``, where Chapelle's factor is already about 4.
+    biased low — on an 8-link arm like the tests' (459 points), OMP's corrected error
+    falls by three orders of magnitude between ``0.95 N`` and ``N`` terms while the
+    surrogate's true error grows — so the paths stop at ``N / 2``, where Chapelle's factor
+    is already about 4.
     """
     return max(1, int(n_points) // 2)
 
