@@ -25,6 +25,12 @@ tensor grid would exceed 20 000 nodes.
 Outputs ``Z = Ψ(q; s)``, random driven coordinates and, with dynamics, the driving
 forces and reactions (the inverse dynamics of :mod:`mbuq.dynamics.constrained` at the
 nodes, from the expanded motion) are projected with the same grid.
+
+Over a motion both schemes iterate every time step at once (#15): one call of each
+generated kernel per Newton iteration over (time steps × nodes), the dense block
+Jacobians of all steps as one matrix product, one stacked solve; a converged time step
+is no longer updated, so each takes the Newton sequence it takes alone
+(:func:`_per_step_coefficients`, the reference path, selected by ``_PER_STEP``).
 """
 
 from __future__ import annotations
@@ -48,6 +54,13 @@ DENSE_BUDGET = 2e8
 #: restarts).
 NEWTON_RTOL = 1e-10
 LINEAR_RTOL = 1e-11
+#: Doubles of the intermediate ``(time steps, nodes, n_c, k, terms)`` from which the dense
+#: block Jacobians of several time steps are formed in one matrix product; more time steps
+#: are formed in chunks under it (32 MiB), so a long motion does not hold them all.
+DENSE_CHUNK = 2**22
+#: Solve each time step on its own, as before the batched scheme (#15): the reference
+#: path the tests compare the batched one against.
+_PER_STEP = False
 
 
 def galerkin_coefficients(method, problem, quantities, setup, q_nodes, tol, max_iter):
@@ -68,6 +81,16 @@ def galerkin_coefficients(method, problem, quantities, setup, q_nodes, tol, max_
     max_iter : int
         Iteration budget per time step.
     """
+    if _PER_STEP:
+        return _per_step_coefficients(method, problem, quantities, setup, q_nodes, tol,
+                                      max_iter)
+    return _batched_coefficients(method, problem, quantities, setup, q_nodes, tol, max_iter)
+
+
+def _per_step_coefficients(method, problem, quantities, setup, q_nodes, tol, max_iter):
+    """The reference path (the scheme before #15): each time step on its own, one Newton
+    iteration of one time step per call of the kernels. Arguments and result as
+    :func:`galerkin_coefficients`."""
     step = _galerkin_step if method == "galerkin" else _projected_step
     kern, sm = problem.kernels, problem.symbolic
     u_idx, v_idx = sm.u_index, sm.v_index
@@ -260,4 +283,237 @@ def _projected_step(setup, S, kern, U, v, vd, vdd, u_idx, v_idx, n, tol, max_ite
     jac_u = kern.phi_u.numpy(q, S)
     Ud, Udd = _rates(setup, S, kern, q, vd, vdd, u_idx, v_idx, n,
                      lambda rhs, what: setup.project(_pointwise_solve(jac_u, rhs, t, what)))
+    return U, Ud, Udd, its
+
+
+# -- all time steps at once ----------------------------------------------------------------
+# Arrays are time first here: coefficients ``(n_t, n_terms, k)``, node values
+# ``(n_t, n_nodes, ...)``; the kernels broadcast the node parameters ``(n_nodes, m)`` over
+# the time axis, so every Newton iteration evaluates Φ and Φ_u of every time step still
+# iterating in one call each. A time step stops updating once it has converged, so each
+# takes exactly the Newton sequence it takes on its own (:func:`_per_step_coefficients`).
+
+
+def _batched_coefficients(method, problem, quantities, setup, q_nodes, tol, max_iter):
+    """:func:`galerkin_coefficients` with every time step solved together."""
+    kern, sm = problem.kernels, problem.symbolic
+    u_idx, v_idx = sm.u_index, sm.v_index
+    parameters = problem.parameter_values(setup.points.T)                # (n_nodes, m)
+    times = problem.time if problem.time is not None else np.array([0.0])
+    n_t, n, n_nodes = times.size, len(sm.q), setup.n_nodes
+    P = setup.projector
+    drive = kern.drive.numpy(parameters, times[:, None])                 # (n_t, nodes, 3, r)
+    v, vd, vdd = drive[..., 0, :], drive[..., 1, :], drive[..., 2, :]
+    U0 = P @ np.moveaxis(q_nodes[..., u_idx], 1, 0)                      # (n_t, n_terms, k)
+    step = _batched_galerkin if method == "galerkin" else _batched_projected
+    U, Ud, Udd, its = step(setup, parameters, kern, U0, (v, vd, vdd), (u_idx, v_idx, n),
+                           tol, max_iter, times)
+    q, qd, qdd = (_assemble(setup.design @ c, x, u_idx, v_idx, n)
+                  for c, x in ((U, v), (Ud, vd), (Udd, vdd)))            # (n_t, nodes, n)
+
+    def coefficients(values):  # (n_t, n_nodes, p) -> (n_terms, n_t, p)
+        return np.swapaxes(P @ values, 0, 1)
+
+    Qc, QDc, QDDc = (np.swapaxes(_assemble(c, P @ x, u_idx, v_idx, n), 0, 1)
+                     for c, x in ((U, v), (Ud, vd), (Udd, vdd)))
+    n_o = len(problem.outputs)
+    if n_o:
+        flat = np.broadcast_to(parameters, (n_t,) + parameters.shape).reshape(n_t * n_nodes, -1)
+        z, zd, zdd = output_levels(kern, *(a.reshape(n_t * n_nodes, n) for a in (q, qd, qdd)),
+                                   flat)
+        Zc, ZDc, ZDDc = (coefficients(a.reshape(n_t, n_nodes, n_o)) for a in (z, zd, zdd))
+    else:
+        Zc = ZDc = ZDDc = np.zeros((setup.basis.n_terms, n_t, 0))
+    if quantities.forces:
+        force, reaction = constrained_inverse_dynamics(
+            problem, *(np.moveaxis(a, -1, 0) for a in (q, qd, qdd)), parameters.T)
+        Fc, Rc = (coefficients(np.moveaxis(a, 0, -1)) for a in (force, reaction))
+    else:
+        Fc = np.zeros((setup.basis.n_terms, n_t, 0))
+        Rc = np.zeros((setup.basis.n_terms, n_t, len(quantities.reactions)))
+    levels = quantities.complete(quantities.from_arrays(Qc, QDc, QDDc, Zc, ZDc, ZDDc),
+                                 Fc, Rc, axis=-1)
+    iterations = [int(i) for i in its]
+    return levels, {"newton_iterations": iterations if problem.time is not None
+                    else iterations[0]}
+
+
+def _converged_each(dU, U, tol):
+    """:func:`_converged` of every time step of ``(n_t, n_terms, k)`` updates."""
+    if dU.shape[1] * dU.shape[2] == 0:
+        return np.ones(dU.shape[0], dtype=bool)
+    update = np.max(np.abs(dU), axis=(1, 2))
+    return update <= tol * np.maximum(1.0, np.max(np.abs(U), axis=(1, 2)))
+
+
+class _BlockSystems:
+    """The Galerkin block systems of several time steps at their iterates,
+    ``jac_u`` ``(n_t, n_nodes, n_c, k)``; :class:`_GalerkinOperator` of each, batched.
+
+    Dense square systems are formed together, ``P @ (Φ_u ⊙ Λ)`` as one matrix product
+    over (time steps × nodes) instead of an einsum per step, and solved by one stacked
+    LAPACK call; redundant constraints (least squares) and systems above
+    :data:`DENSE_BUDGET` (matrix-free GMRES) are solved per time step as before.
+    """
+
+    def __init__(self, setup, jac_u, times, pairs=None):
+        self.setup, self.jac_u, self.times = setup, jac_u, times
+        self.batched = _batched_dense(setup, jac_u.shape[-2], jac_u.shape[-1])
+        self.matrices = _block_matrices(setup, jac_u, pairs) if self.batched else None
+        self.operators = None
+
+    def solve(self, rhs: np.ndarray, what: str, rtol: float) -> np.ndarray:
+        """Solutions ``(n_t, n_terms, k)`` of right-hand sides ``(n_t, n_terms, n_c)``."""
+        if not self.batched:
+            if self.operators is None:
+                self.operators = [_GalerkinOperator(self.setup, j) for j in self.jac_u]
+            return np.stack([op.solve(b, float(t), what, rtol)
+                             for op, b, t in zip(self.operators, rhs, self.times)])
+        try:
+            x = np.linalg.solve(self.matrices, rhs.reshape(rhs.shape[0], -1, 1))
+        except np.linalg.LinAlgError:
+            # LAPACK refuses the whole stack: name the first time step it refuses alone.
+            for matrix, t in zip(self.matrices, self.times):
+                try:
+                    np.linalg.solve(matrix, np.zeros(matrix.shape[0]))
+                except np.linalg.LinAlgError:
+                    raise _singular(what, float(t)) from None
+            raise
+        return x.reshape(rhs.shape[0], rhs.shape[1], self.jac_u.shape[-1])
+
+
+def _pair_weights(setup):
+    """``G[l·M + m, q] = P[l, q] Λ_m(ζ_q)`` ``(n_terms², n_nodes)``, the weight of node q
+    in block ``(l, m)``: fixed for the whole solve, so each Newton iteration forms every
+    block of every time step as one matrix product ``G @ Φ_u``. None when it would exceed
+    :data:`DENSE_CHUNK` doubles (then :func:`_block_matrices` weights Φ_u by Λ instead)."""
+    n_terms = setup.basis.n_terms
+    if n_terms * n_terms * setup.n_nodes > DENSE_CHUNK:
+        return None
+    return (setup.projector[:, None, :] * setup.design.T[None, :, :]).reshape(-1, setup.n_nodes)
+
+
+def _batched_dense(setup, n_c, k):
+    """Whether the block systems are square and small enough to form densely."""
+    return n_c == k and (setup.basis.n_terms * k) ** 2 * setup.n_nodes <= DENSE_BUDGET
+
+
+def _block_matrices(setup, jac_u, pairs=None):
+    """Dense block Jacobians ``(n_t, n_terms·n_c, n_terms·k)``,
+    ``J[(l, c), (m, i)] = Σ_q P[l, q] Φ_u[q, c, i] Λ_m(ζ_q)``, from ``pairs``
+    (:func:`_pair_weights`) when given; time steps in chunks of at most
+    :data:`DENSE_CHUNK` doubles of intermediate."""
+    n_t, n_nodes, n_c, k = jac_u.shape
+    n_terms = setup.basis.n_terms
+    out = np.empty((n_t, n_terms, n_c, n_terms, k))
+    per_step = n_terms * n_terms * n_c * k if pairs is not None else n_nodes * n_c * k * n_terms
+    chunk = max(1, DENSE_CHUNK // max(1, per_step))
+    for start in range(0, n_t, chunk):
+        jac = jac_u[start:start + chunk]
+        size = jac.shape[0]
+        if pairs is not None:
+            nodes_first = np.moveaxis(jac, 1, 0).reshape(n_nodes, -1)      # (q, t·c·k)
+            blocks = (pairs @ nodes_first).reshape(n_terms, n_terms, size, n_c, k)
+            out[start:start + chunk] = blocks.transpose(2, 0, 3, 1, 4)
+        else:
+            weighted = (jac[..., None] * setup.design[:, None, None, :]).reshape(
+                size, n_nodes, -1)
+            blocks = (setup.projector @ weighted).reshape(size, n_terms, n_c, k, n_terms)
+            out[start:start + chunk] = blocks.transpose(0, 1, 2, 4, 3)
+    return out.reshape(n_t, n_terms * n_c, n_terms * k)
+
+
+def _batched_newton(method, setup, S, kern, U, v, index, tol, max_iter, times, update):
+    """Newton on every time step at once: ``update(q, active, U_active)`` returns the new
+    iterates and the updates the convergence test reads, of the time steps ``active``
+    (still iterating), from their node coordinates ``q``; a converged time step is no
+    longer updated. Returns the converged coefficients and each step's iteration count."""
+    u_idx, v_idx, n = index
+    D = setup.design
+    U = U.copy()
+    its = np.zeros(times.size, dtype=int)
+    active = np.arange(times.size)
+    for it in range(1, max_iter + 1):
+        q = _assemble(D @ U[active], v[active], u_idx, v_idx, n)
+        U_new, dU = update(q, active, U[active])
+        U[active] = U_new
+        finite = np.all(np.isfinite(U_new.reshape(U_new.shape[0], -1)), axis=-1)
+        if not np.all(finite):
+            bad = np.flatnonzero(~finite)[0]
+            raise _not_converged(method, float(times[active[bad]]), it, dU[bad])
+        done = _converged_each(dU, U_new, tol)
+        its[active[done]] = it
+        if np.all(done):
+            return U, its
+        active, dU = active[~done], dU[~done]
+    raise _not_converged(method, float(times[active[0]]), max_iter, dU[0])
+
+
+def _batched_galerkin(setup, S, kern, U, drive, index, tol, max_iter, times):
+    """:func:`_galerkin_step` of every time step at once."""
+    P = setup.projector
+    v, vd, vdd = drive
+    dense = _batched_dense(setup, kern.phi.shape[0], U.shape[-1])
+    pairs = _pair_weights(setup) if dense else None
+
+    def update(q, active, U_active):
+        residual = P @ kern.phi.numpy(q, S)
+        systems = _BlockSystems(setup, kern.phi_u.numpy(q, S), times[active], pairs)
+        dU = systems.solve(-residual, "position", NEWTON_RTOL)
+        return U_active + dU, dU
+
+    U, its = _batched_newton("galerkin", setup, S, kern, U, v, index, tol, max_iter, times,
+                             update)
+    u_idx, v_idx, n = index
+    q = _assemble(setup.design @ U, v, u_idx, v_idx, n)
+    systems = _BlockSystems(setup, kern.phi_u.numpy(q, S), times, pairs)
+    Ud, Udd = _batched_rates(setup, S, kern, q, vd, vdd, index,
+                             lambda rhs, what: systems.solve(P @ rhs, what, LINEAR_RTOL))
+    return U, Ud, Udd, its
+
+
+def _batched_rates(setup, S, kern, q, vd, vdd, index, solve):
+    """:func:`_rates` of every time step: ``q`` ``(n_t, n_nodes, n)``."""
+    u_idx, v_idx, n = index
+    jac_v = kern.phi_v.numpy(q, S)
+    Ud = solve(-np.einsum("tqcr,tqr->tqc", jac_v, vd), "velocity")
+    qd = _assemble(setup.design @ Ud, vd, u_idx, v_idx, n)
+    Udd = solve(-(kern.gamma.numpy(q, qd, S) + np.einsum("tqcr,tqr->tqc", jac_v, vdd)),
+                "acceleration")
+    return Ud, Udd
+
+
+def _batched_pointwise(jac_u, rhs, times, what):
+    """:func:`_pointwise_solve` of every time step: ``(n_t, n_nodes, n_c, k)`` matrices."""
+    n_t, n_nodes = jac_u.shape[:2]
+    x, singular = solve_stacked(jac_u.reshape((n_t * n_nodes,) + jac_u.shape[2:]),
+                                rhs.reshape(n_t * n_nodes, -1))
+    if np.any(singular):
+        singular = singular.reshape(n_t, n_nodes)
+        first = np.flatnonzero(np.any(singular, axis=1))[0]
+        raise SingularConfigurationError(
+            f"Phi_u is singular at {int(singular[first].sum())} quadrature node(s) during "
+            f"the projected-Newton {what} solve at t={float(times[first]):.6g} s"
+        )
+    return x.reshape(n_t, n_nodes, -1)
+
+
+def _batched_projected(setup, S, kern, U, drive, index, tol, max_iter, times):
+    """:func:`_projected_step` of every time step at once."""
+    P = setup.projector
+    v, vd, vdd = drive
+    u_idx = index[0]
+
+    def update(q, active, U_active):
+        step = _batched_pointwise(kern.phi_u.numpy(q, S), -kern.phi.numpy(q, S),
+                                  times[active], "position")
+        U_new = P @ (q[..., u_idx] + step)
+        return U_new, U_new - U_active
+
+    U, its = _batched_newton("projected-newton", setup, S, kern, U, v, index, tol, max_iter,
+                             times, update)
+    q = _assemble(setup.design @ U, v, *index)
+    jac_u = kern.phi_u.numpy(q, S)
+    Ud, Udd = _batched_rates(setup, S, kern, q, vd, vdd, index,
+                             lambda rhs, what: P @ _batched_pointwise(jac_u, rhs, times, what))
     return U, Ud, Udd, its
