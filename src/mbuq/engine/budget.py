@@ -80,6 +80,9 @@ SOLVE_FACTOR = 8
 #: Mirrors ``mbuq.models.kinematic_galerkin.DENSE_BUDGET``: above it the block Jacobian is
 #: never formed (matrix-free GMRES).
 DENSE_BUDGET = 2e8
+#: Mirrors ``mbuq.models.kinematic_galerkin.DENSE_CHUNK``: the most doubles of the pair
+#: weights ``(terms², nodes)`` and of the block products formed from them at once.
+DENSE_CHUNK = 2**22
 _DOUBLE = 8
 
 
@@ -325,7 +328,13 @@ def estimate_pce(method: str, model, options: dict, quantities=None, given=(),
         size = float(terms) * k
         dense = size * size * nodes <= DENSE_BUDGET
         if dense:
-            mem["block Jacobian (terms*k)^2"] = 2.0 * size * size * _DOUBLE
+            mem["block Jacobian (terms*k)^2"] = 2.0 * size * size * n_t * _DOUBLE
+            pairs = float(terms) * terms * nodes
+            if pairs <= DENSE_CHUNK:
+                # The weights that form every block of every time step in one product,
+                # and a chunk of those products (with its transposed copy).
+                mem["pair weights terms^2 x nodes"] = pairs * _DOUBLE
+                mem["block products"] = 2.0 * min(DENSE_CHUNK, size * size * n_t) * _DOUBLE
             per_step = 2.0 * size * size * nodes + size**3
         else:
             per_step = 120.0 * nodes * terms * k  # matrix-free GMRES products

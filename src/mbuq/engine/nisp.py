@@ -37,7 +37,7 @@ from .error_estimate import (
     tail_estimate,
 )
 from .kinks import kink_warnings
-from .spectral import SpectralSetup, basis_of, quadrature_grid
+from .spectral import SpectralSetup, basis_of
 
 __all__ = ["nisp", "regression", "nisp_estimate", "regression_estimate", "resolves"]
 
@@ -81,7 +81,7 @@ def nisp(model, *, order, truncation, q, quadrature, nodes, level):
     basis = basis_of(model, order, truncation, q, quadrature=quadrature, nodes=nodes,
                      level=level)
     _check_resolution(basis, quadrature, nodes, level)
-    setup = SpectralSetup.build(model, basis, quadrature_grid(basis, quadrature, nodes, level))
+    setup = SpectralSetup.on(model, basis, quadrature, nodes, level)
     solution = setup.solve_nodes()
     coefficients = setup.project_solution(solution)
     wall = time.perf_counter() - start

@@ -4,13 +4,14 @@ of coefficient arrays into a :class:`~mbuq.engine.result.PropagationResult`."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from collections import OrderedDict
+from dataclasses import dataclass, field
 from itertools import product
 
 import numpy as np
 
 from ..errors import OptionError
-from ..pce import Basis, PolynomialChaos, polynomials
+from ..pce import Basis, Empirical, PolynomialChaos, polynomials
 from ..pce.projection import projection_operator
 from ..pce.quadrature import (
     MAX_TENSOR_NODES,
@@ -31,6 +32,14 @@ __all__ = ["SpectralSetup", "default_grid", "quadrature_grid", "basis_of"]
 #: Problems with at most this many bounded random variables also probe the
 #: corners of the parameter support for assembly (2^d extra deterministic solves).
 MAX_CORNER_VARIABLES = 10
+#: Bases of recent runs kept by :func:`basis_of` (least recently used dropped first), so
+#: that what is derived from one — its grids, projection operators, the physical nodes,
+#: corners and probes of the support — is built once per problem, not on every run: on
+#: the four-bar at one configuration that was a quarter of a galerkin run (#15). A few:
+#: a convergence study over the orders of one problem keeps each order's, and the grids
+#: of a large problem hold megabytes.
+MAX_CACHED_BASES = 8
+_BASES: OrderedDict = OrderedDict()
 
 
 def default_grid(basis: Basis) -> Grid:
@@ -43,18 +52,37 @@ def default_grid(basis: Basis) -> Grid:
     Smolyak grid of level ``P + 1``, exact to total degree ``2P + 3`` — enough for
     integrands ``Φ Λ_l`` in which Φ is up to cubic in the expansions, at a node count
     that grows polynomially, not exponentially, with the number of variables.
+    Built once per basis (arrays read-only).
     """
-    return product_grid(basis, basis.order + 1)
+    return quadrature_grid(basis)
 
 
 def quadrature_grid(basis: Basis, quadrature: str = "tensor", nodes=None, level=None) -> Grid:
     """The grid a user asked for by name: ``"tensor"`` with ``nodes`` per variable
-    (``None``: :func:`default_grid`) or ``"smolyak"`` of ``level`` (default the order)."""
+    (``None``: :func:`default_grid`) or ``"smolyak"`` of ``level`` (default the order).
+    Built once per basis (arrays read-only)."""
+    key = _grid_key(basis, quadrature, nodes, level)
+    _, kind, count, lv = key
+
+    def build():
+        if kind == "smolyak":
+            grid = smolyak_grid(basis.distributions, lv)
+        elif count is None:
+            grid = product_grid(basis, basis.order + 1)
+        else:
+            grid = tensor_grid(basis.distributions, count)
+        _read_only(grid.nodes, grid.weights)
+        return grid
+
+    return basis.derived(key, build)
+
+
+def _grid_key(basis: Basis, quadrature: str, nodes, level) -> tuple:
+    """The key of the grid of :func:`quadrature_grid` on ``basis`` (what a
+    :class:`SpectralSetup` derives from the grid is kept under it too)."""
     if quadrature == "smolyak":
-        return smolyak_grid(basis.distributions, basis.order if level is None else int(level))
-    if nodes is None:
-        return default_grid(basis)
-    return tensor_grid(basis.distributions, int(nodes))
+        return ("spectral grid", "smolyak", None, basis.order if level is None else int(level))
+    return ("spectral grid", "tensor", None if nodes is None else int(nodes), None)
 
 
 def basis_of(model: Model, order: int, truncation: str = "total", q=None, *,
@@ -65,9 +93,43 @@ def basis_of(model: Model, order: int, truncation: str = "total", q=None, *,
     method integrates on, as for :func:`quadrature_grid` (default: :func:`default_grid`)."""
     if not model.distributions:
         raise OptionError(f"problem {model.name!r} has no random variables: nothing to propagate")
-    basis = Basis(list(model.inputs.germs), order, truncation=truncation, q=q)
+    germs = tuple(model.inputs.germs)
+    try:
+        key = (tuple(_identity(d) for d in germs), order, truncation, q)
+        basis = _BASES.pop(key, None)
+    except TypeError:  # an unhashable option: no cache, Basis says what is wrong with it
+        key = basis = None
+    if basis is None:
+        basis = Basis(list(germs), order, truncation=truncation, q=q)
+    if key is not None:
+        _BASES[key] = basis  # the most recently used last
+        while len(_BASES) > MAX_CACHED_BASES:
+            _BASES.popitem(last=False)
     _check_measured(model, basis, quadrature, nodes, level)
     return basis
+
+
+def _identity(distribution):
+    """What a cache key holds of a distribution: itself (equal by its parameters), but a
+    data measure by identity: its equality ignores its source (named in messages) and
+    the order of its samples (which its recurrence is computed in)."""
+    return (id(distribution), distribution) if isinstance(distribution, Empirical) \
+        else distribution
+
+
+def _law_key(law) -> tuple:
+    """Everything ``law.transform`` and the probes of the support depend on: the
+    marginals and the Cholesky factors of the copulas (none: independent)."""
+    return (tuple(_identity(d) for d in law.marginals),
+            tuple((index.tobytes(), factor.tobytes()) for index, factor in law.groups))
+
+
+def _read_only(*arrays):
+    """``arrays`` made read-only: they are shared by every later run on the basis."""
+    for a in arrays:
+        if isinstance(a, np.ndarray):
+            a.flags.writeable = False
+    return arrays
 
 
 def _check_measured(model: Model, basis: Basis, quadrature: str, nodes, level) -> None:
@@ -140,13 +202,41 @@ class SpectralSetup:
     design: np.ndarray
     projector: np.ndarray
     points: np.ndarray
+    #: The corners and probes of the support (:meth:`solve_nodes`), when already built.
+    support: tuple | None = field(default=None, repr=False)
 
     @classmethod
     def build(cls, model: Model, basis: Basis, grid: Grid | None = None) -> SpectralSetup:
-        grid = default_grid(basis) if grid is None else grid
+        """The setup on ``grid`` (default: :func:`default_grid`, see :meth:`on`)."""
+        if grid is None:
+            return cls.on(model, basis)
         design, projector = projection_operator(basis, grid)
         points = np.ascontiguousarray(model.inputs.transform(basis.to_physical(grid.nodes).T))
         return cls(model, basis, grid, design, projector, points)
+
+    @classmethod
+    def on(cls, model: Model, basis: Basis, quadrature: str = "tensor", nodes=None,
+           level=None) -> SpectralSetup:
+        """The setup on the grid of :func:`quadrature_grid`, with what depends only on the
+        basis, the grid and the input law (design, projector, physical nodes, corners and
+        probes of the support) built once per basis and law and shared, read-only."""
+        grid = quadrature_grid(basis, quadrature, nodes, level)
+        key = _grid_key(basis, quadrature, nodes, level)
+        design, projector = basis.derived(
+            ("spectral operator",) + key, lambda: _read_only(*projection_operator(basis, grid)))
+
+        def support():  # everything below depends on the input law too: it is in the key
+            points = np.ascontiguousarray(
+                model.inputs.transform(basis.to_physical(grid.nodes).T))
+            setup = cls(model, basis, grid, design, projector, points)
+            corners, probes = setup._corners(), setup._probes()
+            _read_only(points, corners, probes.points, probes.variable, probes.low,
+                       probes.high, probes.bounded, probes.center)
+            return points, corners, probes
+
+        points, corners, probes = basis.derived(
+            ("spectral support", _law_key(model.inputs)) + key, support)
+        return cls(model, basis, grid, design, projector, points, (corners, probes))
 
     @property
     def n_nodes(self) -> int:
@@ -171,8 +261,8 @@ class SpectralSetup:
             a sweep: the intervals of the variable where it fails).
         """
         self.model.check_support()
-        corners = self._corners()
-        probes = self._probes()
+        corners, probes = (self._corners(), self._probes()) if self.support is None \
+            else self.support
         checked = [self.points] + ([] if corners is None else [corners])
         n_checked = sum(block.shape[1] for block in checked)
         points = np.hstack(checked + [probes.points])

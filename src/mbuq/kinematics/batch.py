@@ -222,7 +222,9 @@ class BatchSolver:
         s_ok = _finite_rows(s, size)
         march = _March(self, s, size, restart)
         if steps is None:
-            steps = motion_grid(kern, march.matrix, times) if k else (times, np.arange(n_t))
+            # One configuration has no grid to build: its parameter matrix is not needed.
+            steps = motion_grid(kern, march.matrix, times) if k and n_t > 1 \
+                else (times, np.arange(n_t))
         internal, output = steps
         slots = {int(i): j for j, i in enumerate(output)}
 
@@ -267,8 +269,9 @@ class BatchSolver:
                                                                   ZD[:, j], ZDD[:, j])] = \
                 Status.INVALID_INPUT
             failed = status[j] != Status.OK
-            Q[:, j, failed], QD[:, j, failed], QDD[:, j, failed] = np.nan, np.nan, np.nan
-            Z[:, j, failed], ZD[:, j, failed], ZDD[:, j, failed] = np.nan, np.nan, np.nan
+            if failed.any():  # six masked writes cost more than a small batch's solve
+                Q[:, j, failed], QD[:, j, failed], QDD[:, j, failed] = np.nan, np.nan, np.nan
+                Z[:, j, failed], ZD[:, j, failed], ZDD[:, j, failed] = np.nan, np.nan, np.nan
         return Q, QD, QDD, Z, ZD, ZDD, status, iterations
 
     def _least_squares(self, columns, size, times, steps, restart):

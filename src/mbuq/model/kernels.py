@@ -111,6 +111,12 @@ class Kernel:
         self._symbols = []
         for _, syms in self.groups:
             self._symbols.extend([syms] if isinstance(syms, sympy.Symbol) else syms)
+        # What :meth:`numpy` checks on every call, worked out once: (group, components or
+        # None for a scalar group) and the flat size of the result (a small kernel's call
+        # costs about as much in this bookkeeping as in its arithmetic).
+        self._layout = tuple((g, None if isinstance(syms, sympy.Symbol) else len(syms))
+                             for g, syms in self.groups)
+        self._size = int(np.prod(self.shape, dtype=int))
         every = set(self._symbols)
         depends: dict = {}
         for symbol, e in self.assignments:
@@ -191,19 +197,25 @@ class Kernel:
         if len(arrays) != len(self.groups):
             return self(*arrays)  # raises the arity error
         flat, shapes = [], []
-        for (group, syms), value in zip(self.groups, arrays):
+        for (group, count), value in zip(self._layout, arrays):
             a = np.asarray(value, dtype=float)
-            if isinstance(syms, sympy.Symbol):
+            if count is None:
                 flat.append(a)
                 shapes.append(a.shape)
                 continue
-            if a.ndim == 0 or a.shape[-1] != len(syms):
+            shape = a.shape
+            if not shape or shape[-1] != count:
                 raise ValueError(f"kernel {self.name}: group {group!r} needs a trailing axis "
-                                 f"of length {len(syms)}, got shape {a.shape}")
-            flat.extend(a[..., i] for i in range(len(syms)))
-            shapes.append(a.shape[:-1])
-        batch = np.broadcast_shapes(*shapes) if shapes else ()
-        result = np.empty(batch + (int(np.prod(self.shape, dtype=int)),))
+                                 f"of length {count}, got shape {shape}")
+            flat.extend([a[..., i] for i in range(count)])
+            shapes.append(shape[:-1])
+        if not shapes:
+            batch = ()
+        elif all(shape == shapes[0] for shape in shapes):
+            batch = shapes[0]  # the common case, without broadcast_shapes' cost
+        else:
+            batch = np.broadcast_shapes(*shapes)
+        result = np.empty(batch + (self._size,))
         for i, entry in enumerate(self.function(*flat)):
             result[..., i] = entry  # broadcasting gives constants the batch shape
         return result.reshape(batch + self.shape)
