@@ -325,3 +325,29 @@ def test_compiled_kernels_draw_the_same_correlated_samples(grid):
     mean, std = copula_reference(0.7, [stats.uniform(1.9, 0.2), stats.norm(6.0, 0.1)])
     q = runs["numpy"]["theta2"]
     assert abs(q.mean - mean) < 4 * q.stderr_mean
+
+
+def test_non_normal_coupled_inputs_warn_where_the_tail_estimate_is_used():
+    # The closed loop's Galerkin state system estimates its error from the expansion's
+    # decay ('tail'); a uniform input in a copula is odd in its germ, which that estimate
+    # can take for convergence, so the result says so.
+    text = open("examples/two_link_ctc.toml").read() + """
+[correlation]
+variables = ["m2", "mp"]
+matrix = [[1.0, 0.3], [0.3, 1.0]]
+"""
+    problem = mbuq.loads(text, source="two_link_correlated.toml")
+    galerkin = mbuq.propagate(problem, "galerkin", order=2)
+    assert "tail" in galerkin.extra["error_estimate"]["estimator"]
+    assert any("not normal" in w and "['m2', 'mp']" in w for w in galerkin.warnings)
+    nisp = mbuq.propagate(problem, "nisp", order=2)   # its estimate solves: no such warning
+    assert not any("not normal" in w for w in nisp.warnings)
+    normal = mbuq.propagate(fourbar_problem(), "galerkin", order=2)
+    assert not any("not normal" in w for w in normal.warnings)
+
+
+def test_measured_inputs_in_a_copula_warn():
+    text = fourbar_problem_text(L1='{ distribution = "data", samples = [1.95, 1.98, 2.0, '
+                                   '2.01, 2.03, 2.05, 2.06, 2.1] }')
+    result = mbuq.propagate(mbuq.loads(text), "nisp", order=3)
+    assert any("measured inputs ['L1'] are in a copula" in w for w in result.warnings)

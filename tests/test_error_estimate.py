@@ -20,8 +20,10 @@ from numpy.polynomial.legendre import leggauss
 import mbuq
 from conftest import EXAMPLES
 from mbuq.cli import main
+from mbuq.engine.error_estimate import tail_estimate
 from mbuq.engine.result import relative_error_estimate
 from mbuq.kinematics import solve
+from mbuq.pce import Basis, Uniform
 from mbuq.report.tables import format_result
 
 #: Rounding level of a moment, relative to the quantity's scale.
@@ -196,3 +198,20 @@ def test_closed_loops_carry_an_estimate():
                 assert np.all(np.isfinite(q.error_estimate.std))
     # The closed-form motion of the plant setting is exact: no error there.
     assert np.max(galerkin["position"][galerkin.quantities[0]].error_estimate.std) == 0
+
+
+def test_tail_estimate_never_exceeds_the_std():
+    # A rate just below 1 would extrapolate a tail many times the variance seen; the
+    # estimate is capped at the std, its value when no convergence is seen at all.
+    basis = Basis([Uniform(-1.0, 1.0)], 4, normalized=True)
+    std = {}
+    for rate in (0.5, 0.99, 0.999999, 1.5):
+        c = np.array([1.0] + [rate ** (k / 2) for k in range(1, 5)])[:, None, None]
+        estimate = tail_estimate({"position": c}, basis)
+        std[rate] = np.sqrt(np.sum(c[1:] ** 2))
+        err = estimate.levels["position"][1][0, 0]
+        assert 0 < err <= std[rate] * (1 + 1e-15), rate
+    # A fast decay gives an estimate well below the std (the cap does not bite there).
+    fast = tail_estimate({"position": np.array([1.0, 1.0, 0.5, 0.25, 0.125])[:, None, None]},
+                         basis).levels["position"][1][0, 0]
+    assert fast < 0.1 * np.sqrt(1 + 0.25 + 0.0625 + 0.015625)

@@ -21,10 +21,15 @@ import pytest
 import mbuq
 from mbuq.pce import (
     Basis,
+    Beta,
+    Gamma,
+    Normal,
+    Uniform,
     as_basis,
     hyperbolic,
     multi_indices,
     n_terms_total,
+    polynomials,
     project,
     tensor,
     total_order,
@@ -283,3 +288,17 @@ def test_basis_construction_errors():
 def test_q_norm_only_with_hyperbolic_truncation():
     with pytest.raises(ValueError, match="q=0.5 is the q-norm of the hyperbolic truncation"):
         Basis([mbuq.Uniform(0, 1)] * 2, 2, q=0.5)
+
+
+@pytest.mark.parametrize("truncation, q", [("total", None), ("tensor", None),
+                                           ("hyperbolic", 0.6)])
+def test_evaluate_multiplies_only_positive_degrees_bit_for_bit(truncation, q):
+    # λ_0 = 1 exactly, so skipping those factors gives the product over every factor.
+    dists = [Uniform(0.0, 1.0), Normal(1.0, 2.0), Beta(2.0, 3.0), Gamma(2.5, 1.0)] * 2
+    basis = Basis(dists, 3, truncation=truncation, q=q)
+    germ = basis.sample_germ(500, 3)
+    full = np.ones((basis.n_terms, 500))
+    for j, family in enumerate(basis.families):
+        full *= polynomials.evaluate(family, basis.max_degrees[j], germ[:, j])[
+            basis.multi_indices[:, j]]
+    np.testing.assert_array_equal(basis.evaluate(germ), full.T)

@@ -25,7 +25,7 @@ from .engine.methods import accepts
 from .engine.model import model_for
 from .errors import MbuqError
 from .io import load
-from .io.atomic import check_output_path, write_atomically
+from .io.atomic import check_output_path, prepare_output_dir, write_atomically
 from .kinematics import solve_samples
 from .model.options import BACKENDS, DESIGNS, OPTIONS, SELECTORS, TRUNCATIONS
 from .report.control import plot_control
@@ -262,6 +262,8 @@ def _cmd_run(args) -> int:
 
     if args.json not in (None, "-"):
         check_output_path(args.json, inputs=[args.file])  # before the run, not after it
+    if args.report is not None:
+        prepare_output_dir(args.report)  # likewise: a long run must not fail at its figures
     start = time.perf_counter()
     problem = load(args.file)
     loaded = time.perf_counter() - start

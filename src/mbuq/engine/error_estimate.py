@@ -204,7 +204,7 @@ def tail_estimate(coefficients: dict, basis) -> Estimate:
     time first, one rate per quantity), the missing variance
     ``T = max(E_P, κ E_{P-1}) κ / (1 - κ)`` and the std's error ``sqrt(σ² + T) - σ``.
     Below order 2, or when ``κ ≥ 1`` (no convergence seen), the estimate is the std
-    itself. The mean's error is taken as the std's.
+    itself, and it never exceeds the std. The mean's error is taken as the std's.
     """
     degrees = np.asarray(basis.degrees)
     norms = np.asarray(basis.norms, dtype=float)
@@ -231,7 +231,10 @@ def tail_estimate(coefficients: dict, basis) -> Estimate:
             # is below σ²'s rounding.
             with np.errstate(divide="ignore", invalid="ignore"):
                 grown = np.where(tail > 0, tail / (np.sqrt(var + tail) + std), 0.0)
-            err = np.where(converging, grown, std)
+            # A rate just below 1 extrapolates a tail far beyond the variance seen; the
+            # estimate is then capped by what it is when no convergence is seen (the std),
+            # so that it does not jump from large to small as the rate crosses 1.
+            err = np.where(converging, np.minimum(grown, std), std)
         else:
             err = std
         levels[level] = (err.copy(), err)

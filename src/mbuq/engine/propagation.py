@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import time
 
+from ..errors import OptionError
 from . import budget
 from .methods import method_for, resolve
 from .model import Model, model_class, model_for
@@ -93,6 +94,13 @@ def propagate(problem, method: str | None = None, **options) -> PropagationResul
     model = model_for(problem, **model_options)
     # A threshold naming no quantity is refused before anything runs.
     request = request_of(run_options, model)
+    if options.get("draws") is not None and not request:
+        # draws only sizes the sample that quantiles and exceedances are read from: alone
+        # it would change nothing, which a strict option must not do silently.
+        raise OptionError(f"option draws={options['draws']!r} of method {chosen.name!r}: "
+                          "draws are taken only for quantiles or exceedances; give "
+                          "quantiles=[...] or exceed=[...] too (mbuq run --quantiles, "
+                          "--exceed), or leave draws out")
     # What cannot fit in memory is refused now, before deriving or solving anything.
     estimate = budget.check(chosen, model, run_options,
                             given={k for k, v in options.items() if v is not None})

@@ -11,10 +11,10 @@ from itertools import product
 import numpy as np
 
 from ..errors import OptionError
-from ..pce import Basis, Empirical, PolynomialChaos, polynomials
+from ..pce import Basis, Empirical, Normal, PolynomialChaos, polynomials
+from ..pce import quadrature as quadrature_rules
 from ..pce.projection import projection_operator
 from ..pce.quadrature import (
-    MAX_TENSOR_NODES,
     Grid,
     product_grid,
     product_grid_counts,
@@ -62,11 +62,11 @@ def quadrature_grid(basis: Basis, quadrature: str = "tensor", nodes=None, level=
     (``None``: :func:`default_grid`) or ``"smolyak"`` of ``level`` (default the order).
     Built once per basis (arrays read-only)."""
     key = _grid_key(basis, quadrature, nodes, level)
-    _, kind, count, lv = key
+    _, kind, count, level_or_limit = key
 
     def build():
         if kind == "smolyak":
-            grid = smolyak_grid(basis.distributions, lv)
+            grid = smolyak_grid(basis.distributions, level_or_limit)
         elif count is None:
             grid = product_grid(basis, basis.order + 1)
         else:
@@ -82,7 +82,10 @@ def _grid_key(basis: Basis, quadrature: str, nodes, level) -> tuple:
     :class:`SpectralSetup` derives from the grid is kept under it too)."""
     if quadrature == "smolyak":
         return ("spectral grid", "smolyak", None, basis.order if level is None else int(level))
-    return ("spectral grid", "tensor", None if nodes is None else int(nodes), None)
+    if nodes is None:
+        # The default grid turns Smolyak beyond the tensor limit in force when it is built.
+        return ("spectral grid", "tensor", None, quadrature_rules.MAX_TENSOR_NODES)
+    return ("spectral grid", "tensor", int(nodes), None)
 
 
 def basis_of(model: Model, order: int, truncation: str = "total", q=None, *,
@@ -150,7 +153,7 @@ def _check_measured(model: Model, basis: Basis, quadrature: str, nodes, level) -
     elif nodes is not None:
         grid = (int(nodes), f"nodes={int(nodes)}", f"{int(nodes)} Gauss nodes per variable")
     elif np.prod(product_grid_counts(basis.distributions, basis.max_degrees)
-                 .astype(float)) > MAX_TENSOR_NODES:
+                 .astype(float)) > quadrature_rules.MAX_TENSOR_NODES:
         lv = basis.order + 1
         grid = (lv + 1, f"order {basis.order} with {basis.n_vars} random variables",
                 f"its default grid, a Smolyak grid of level {lv}, has Gauss rules of up to "
@@ -405,11 +408,35 @@ class SpectralSetup:
                 "indices are those of the independent germs of the Nataf map (in the order "
                 "of the variables, each beyond the ones before it), not of the correlated "
                 "variables themselves",)
+            fields["warnings"] += _copula_warnings(law, estimate)
         return PropagationResult(
             problem=model.name, method=method, order=self.basis.order,
             terms=self.basis.n_terms, wall_time_s=wall_time_s, results=results,
             random_variables=tuple(names), time=model.times, basis=self.basis,
             extra=extra, **fields)
+
+
+def _copula_warnings(law, estimate) -> tuple:
+    """What a copula's non-normal marginals mean for a PCE result: they are nonlinear
+    functions of their normal germs, so expansions in those germs converge more slowly
+    than in their own Askey germs, which the ``tail`` estimate (decay of the expansion's
+    energy) can miss; measured marginals are step functions of their germs."""
+    coupled = [(name, d) for name, d in zip(law.names, law.marginals)
+               if name in law.correlated and not isinstance(d, Normal)]
+    out = []
+    estimator = "" if estimate is None else str(estimate.info.get("estimator", ""))
+    if coupled and "tail" in estimator.split("+"):
+        out.append(f"the correlated inputs {[n for n, _ in coupled]} are not normal: they are "
+                   "nonlinear functions of their normal germs (a uniform one odd, with no "
+                   "even-degree terms), and the error estimate from the expansion's decay "
+                   "('tail') can miss the slower convergence this causes; check the result "
+                   "against nisp or a higher order")
+    measured = [n for n, d in coupled if isinstance(d, Empirical)]
+    if measured:
+        out.append(f"the measured inputs {measured} are in a copula: they are step functions "
+                   "of their normal germs, so expansions converge slowly (even their own "
+                   "moments); keep measured inputs independent where you can")
+    return tuple(out)
 
 
 def _inside(points: np.ndarray, probes: Probes, regions: list) -> np.ndarray:

@@ -8,7 +8,7 @@ import tempfile
 
 from ..errors import OutputPathError
 
-__all__ = ["write_atomically", "check_output_path"]
+__all__ = ["write_atomically", "check_output_path", "prepare_output_dir"]
 
 # The process's umask, read once at import (os.umask can only be read by setting it, which
 # would race with threads creating files later).
@@ -76,3 +76,28 @@ def check_output_path(path, inputs=()) -> None:
             raise OutputPathError(f"{shown}: is read-only")
     if not os.access(folder, os.W_OK | os.X_OK):
         raise OutputPathError(f"{shown}: folder {folder} is not writable")
+
+
+def prepare_output_dir(path) -> None:
+    """Create the output folder ``path`` (and its parents), before any work.
+
+    Refused: an existing path that is not a folder (a file, a FIFO, a device) and a folder
+    that cannot be written, so that a long run does not fail only when it writes its
+    figures.
+
+    Raises
+    ------
+    OutputPathError
+        Naming the path and why.
+    """
+    shown = os.fspath(path)
+    if os.path.exists(shown) and not os.path.isdir(shown):
+        raise OutputPathError(f"{shown}: exists and is not a folder; give a folder (new or "
+                              "existing) for the figures")
+    try:
+        os.makedirs(shown, exist_ok=True)
+    except OSError as exc:
+        raise OutputPathError(f"{shown}: cannot create the folder "
+                              f"({exc.strerror or exc})") from None
+    if not os.access(shown, os.W_OK | os.X_OK):
+        raise OutputPathError(f"{shown}: folder is not writable")

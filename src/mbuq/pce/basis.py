@@ -210,11 +210,28 @@ class Basis:
             ``Λ_i(ζ_k)`` (the design matrix).
         """
         germ = self.as_points(germ)
-        values = np.ones((self.n_terms, germ.shape[0]))
+        n = germ.shape[0]
+        table = np.ones((self.n_vars, int(self.max_degrees.max(initial=0)) + 1, n))
         for j, family in enumerate(self.families):
-            one_d = polynomials.evaluate(family, self.max_degrees[j], germ[:, j], self.normalized)
-            values *= one_d[self.multi_indices[:, j]]
+            top = int(self.max_degrees[j])
+            if top:
+                table[j, :top + 1] = polynomials.evaluate(family, top, germ[:, j],
+                                                          self.normalized)
+        values = np.ones((self.n_terms, n))
+        # λ_0 = 1 exactly in every standardisation, so each term multiplies only its
+        # factors of positive degree (with many variables, a few of them), in the order of
+        # the variables: the same products as over every factor, bit for bit.
+        for terms, variables, degrees in self.derived("factors", self._factors):
+            values[terms] *= table[variables, degrees]
         return values.T
+
+    def _factors(self) -> list:
+        """``[(terms, variables, degrees), ...]``: slot ``s`` holds, for every term with more
+        than ``s`` variables of positive degree, its ``s``-th such variable and degree."""
+        rows, columns = np.nonzero(self.multi_indices)        # row-major: variables ascending
+        slot = np.arange(rows.size) - np.searchsorted(rows, rows)
+        return [(rows[slot == s], columns[slot == s], self.multi_indices[rows, columns][slot == s])
+                for s in range(int(slot.max(initial=-1)) + 1)]
 
     def evaluate_physical(self, values) -> np.ndarray:
         """All basis polynomials at physical points ``(n_points, n_vars)``; see :meth:`evaluate`."""
