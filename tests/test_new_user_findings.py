@@ -50,3 +50,16 @@ def test_draws_without_quantiles_or_exceed_is_refused(capsys):
     # with an exceedance it is taken
     result = mbuq.propagate(problem, "galerkin", order=2, draws=1000, exceed="theta3>1.13")
     assert result.extra["answers"]["draws"] == 1000
+
+
+def test_a_level_the_problem_does_not_have_is_named(capsys):
+    # fourbar_1d has no bodies: "force.theta3" named a level it lacks, and was reported
+    # as an unknown quantity of the position level.
+    problem = mbuq.load(FOURBAR)
+    with pytest.raises(OptionError, match="no level 'force' in this problem; its levels are "
+                                          "position, velocity, acceleration"):
+        mbuq.propagate(problem, "nisp", order=2, exceed="force.theta3>1")
+    assert main(["run", FOURBAR, "--exceed", "force.theta3>1"]) == EXIT_USAGE
+    assert "no level 'force'" in capsys.readouterr().err
+    ok = mbuq.propagate(problem, "nisp", order=2, exceed="velocity.theta3>1.4")
+    assert "velocity.theta3>1.4" in ok["velocity", "theta3"].exceedance

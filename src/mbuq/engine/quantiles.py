@@ -112,7 +112,12 @@ def target_of(threshold: Threshold, names: dict, quantities=None) -> Target:
     """
     levels = list(names)
     level, dot, name = threshold.target.partition(".")
-    if not (dot and level in names):
+    if dot and level not in names:
+        # Quantity names are identifiers: a dot always names a level.
+        raise OptionError(f"exceed {threshold.spec!r}: no level {level!r} in this problem; "
+                          f"its levels are {', '.join(levels)} (a quantity of the first "
+                          "level needs no prefix)")
+    if not dot:
         level, name = levels[0], threshold.target
     if name not in names[level]:
         valid = ", ".join(names[level])
