@@ -20,6 +20,7 @@ from scipy import stats
 from tests.reference.fourbar import fourbar
 
 import mbuq
+from conftest import EXAMPLES
 from mbuq.cli import main
 from mbuq.engine.blocks import Block, Design
 from mbuq.errors import ProblemFileError
@@ -98,6 +99,13 @@ def copula_reference(rho, marginals, n=60):
     weights, t2 = weights[finite] / weights[finite].sum(), t2[finite]
     m = weights @ t2
     return m, np.sqrt(weights @ (t2 - m) ** 2)
+
+
+def two_link_correlated(rho):
+    """The two-link computed-torque example with its forearm and payload masses coupled."""
+    text = (EXAMPLES / "two_link_ctc.toml").read_text() + (
+        f'[correlation]\nvariables = ["m2", "mp"]\nmatrix = [[1.0, {rho}], [{rho}, 1.0]]\n')
+    return mbuq.loads(text, source="two_link_correlated.toml")
 
 
 @pytest.fixture(scope="module")
@@ -214,12 +222,7 @@ def test_galerkin_input_expansions_project_the_map():
 def test_closed_loop_galerkin_with_correlated_masses():
     # The closed loop's Galerkin scheme computes with the inputs' expansions; NISP with the
     # same order solves at the mapped nodes. Both see the same law.
-    text = open("examples/two_link_ctc.toml").read() + """
-[correlation]
-variables = ["m2", "mp"]
-matrix = [[1.0, 0.8], [0.8, 1.0]]
-"""
-    problem = mbuq.loads(text, source="two_link_correlated.toml")
+    problem = two_link_correlated(0.8)
     galerkin = mbuq.propagate(problem, "galerkin", order=3)
     nisp = mbuq.propagate(problem, "nisp", order=3)
     for level in ("position", "force"):
@@ -331,12 +334,7 @@ def test_non_normal_coupled_inputs_warn_where_the_tail_estimate_is_used():
     # The closed loop's Galerkin state system estimates its error from the expansion's
     # decay ('tail'); a uniform input in a copula is odd in its germ, which that estimate
     # can take for convergence, so the result says so.
-    text = open("examples/two_link_ctc.toml").read() + """
-[correlation]
-variables = ["m2", "mp"]
-matrix = [[1.0, 0.3], [0.3, 1.0]]
-"""
-    problem = mbuq.loads(text, source="two_link_correlated.toml")
+    problem = two_link_correlated(0.3)
     galerkin = mbuq.propagate(problem, "galerkin", order=2)
     assert "tail" in galerkin.extra["error_estimate"]["estimator"]
     assert any("not normal" in w and "['m2', 'mp']" in w for w in galerkin.warnings)
