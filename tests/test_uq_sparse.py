@@ -327,3 +327,18 @@ def test_sparse_on_100_random_variables():
         q, (mean, std) = result["position", name], exact[name]
         assert abs(q.mean - mean) <= q.error_estimate.mean
         assert abs(q.std - std) <= q.error_estimate.std and abs(q.std - std) <= 1e-3 * std
+
+
+def test_measured_input_candidates_stop_at_its_distinct_values():
+    # Three measured values carry polynomials up to degree 2 only: sparse chooses its own
+    # degrees, so its candidates stop there instead of failing after the solves.
+    text = (EXAMPLES / "fourbar_tolerances.toml").read_text().replace(
+        '{ distribution = "data", file = "data/fourbar_crank_lengths.csv", column = "L1" }',
+        '{ distribution = "data", samples = [1.98, 2.0, 2.02] }')
+    problem = mbuq.loads(text)
+    result = mbuq.propagate(problem, "sparse", order=3, seed=1)
+    assert result.basis.max_degrees[0] <= 2 and result.basis.max_degrees.max() == 3
+    mc = mbuq.propagate(problem, "monte-carlo", samples=40_000, seed=2)
+    for name in ("theta2", "theta3"):
+        assert abs(result[name].mean - mc[name].mean) < 4 * mc[name].stderr_mean
+        assert abs(result[name].std - mc[name].std) < 4 * mc[name].stderr_std

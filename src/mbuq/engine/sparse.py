@@ -55,7 +55,7 @@ import numpy as np
 from ..errors import MissingDependencyError, OptionError
 from ..pce import Basis
 from ..pce.multi_index import count_terms, multi_indices
-from ..pce.polynomials import evaluate_orthonormal
+from ..pce.polynomials import max_nodes
 from ..pce.quadrature import Grid
 from .error_estimate import Estimate
 from .kinks import kink_warnings
@@ -173,23 +173,9 @@ def design_points(distributions, n: int, design: str, seed) -> np.ndarray:
 
 
 def _candidate_matrix(distributions, germ: np.ndarray, indices: np.ndarray) -> np.ndarray:
-    """Orthonormal polynomials ``ψ_β(ζ_k)`` ``(N, n_terms)`` of the multi-indices.
-
-    Each product runs over the non-zero entries of its index only (at most ``p`` of them),
-    so the cost is ``N × n_terms × p``, not ``N × n_terms × d``.
-    """
-    n, d = germ.shape
-    top = int(indices.max(initial=0))
-    table = np.stack([evaluate_orthonormal(dist.family, top, germ[:, j])
-                      for j, dist in enumerate(distributions)])       # (d, top + 1, N)
-    rows, cols = np.nonzero(indices)
-    degrees = indices[rows, cols]
-    slot = np.arange(rows.size) - np.searchsorted(rows, rows)  # position within its row
-    out = np.ones((indices.shape[0], n))
-    for s in range(int(slot.max(initial=-1)) + 1):
-        pick = slot == s
-        out[rows[pick]] *= table[cols[pick], degrees[pick]]
-    return out.T
+    """Orthonormal polynomials ``ψ_β(ζ_k)`` ``(N, n_terms)`` of the multi-indices (each
+    product over the non-zero entries of its index only: :meth:`Basis.evaluate`)."""
+    return Basis.from_indices(list(distributions), indices, normalized=True).evaluate(germ)
 
 
 @dataclass(eq=False)
@@ -397,6 +383,11 @@ def _candidates(distributions, germ, order: int):
     quantities no longer need costs nothing."""
     n, d = germ.shape
     cap_terms = MAX_CANDIDATE_BYTES // (8 * n)
+    # A measured input of m distinct values has orthogonal polynomials up to degree m - 1
+    # only: its candidates stop there (the method chooses its degrees, so it need not
+    # refuse an order the other methods would).
+    limits = np.array([np.inf if max_nodes(dist.family) is None else max_nodes(dist.family) - 1
+                       for dist in distributions])
     for degree in range(1, order + 1):
         previous = None
         for q in Q_NORMS:
@@ -412,6 +403,7 @@ def _candidates(distributions, germ, order: int):
 
             def build(degree=degree, q=q):
                 indices = multi_indices(d, degree, "hyperbolic", q)
+                indices = indices[np.all(indices <= limits, axis=1)]
                 return _Candidate(degree, q, indices,
                                   _candidate_matrix(distributions, germ, indices))
 

@@ -269,8 +269,11 @@ def _to_normal(marginal: Distribution, x: np.ndarray) -> np.ndarray:
         return np.where(xi <= 0.0, ndtri(0.5 * (1.0 + xi)), -ndtri(0.5 * (1.0 - xi)))
     germ = marginal.germ
     xi = marginal.to_germ(x)
-    p = germ.cdf(xi)
-    q = germ.sf(xi) if hasattr(germ, "sf") else 1.0 - p
+    # The ends of a bounded or measured support (F = 0 or 1 there) map to the last
+    # finite normal scores, not to infinities.
+    tiny = np.finfo(float).tiny
+    p = np.maximum(germ.cdf(xi), tiny)
+    q = np.maximum(germ.sf(xi) if hasattr(germ, "sf") else 1.0 - p, tiny)
     return np.where(p <= 0.5, ndtri(p), -ndtri(q))
 
 
