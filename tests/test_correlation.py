@@ -219,6 +219,7 @@ def test_galerkin_input_expansions_project_the_map():
     assert errors[0] > errors[1] > errors[2] and errors[2] < 1e-3
 
 
+@pytest.mark.slow  # in CI's `pytest -m slow` run
 def test_closed_loop_galerkin_with_correlated_masses():
     # The closed loop's Galerkin scheme computes with the inputs' expansions; NISP with the
     # same order solves at the mapped nodes. Both see the same law.

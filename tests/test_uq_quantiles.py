@@ -269,6 +269,7 @@ def test_quantiles_after_the_fact_are_those_of_the_run(pce, mc):
         light.exceedance("Cy>3.6")
 
 
+@pytest.mark.slow  # in CI's `pytest -m slow` run
 def test_memory_bounded_blocks_give_the_same_answers(pce, monkeypatch):
     whole = pce.quantiles(PROBABILITIES, draws=200_000, interval=True)
     probability = pce.exceedance("theta3>1.14", draws=200_000)
