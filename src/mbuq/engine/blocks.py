@@ -154,17 +154,21 @@ class Design:
 
     def draw(self, generators, size: int) -> list:
         """The next ``size`` samples of a block's streams, as a list of ``(size,)`` columns."""
-        columns = [d.sample(size, rng=g) for d, g in zip(self.distributions, generators)]
-        return columns if self.inputs.independent else list(self.inputs.transform(
-            np.array(columns)))
+        return self._physical([d.sample(size, rng=g)
+                               for d, g in zip(self.distributions, generators)])
 
     def at(self, index) -> list:
         """Grid samples at combination indices ``index``, as columns."""
         index = np.asarray(index, dtype=np.int64)
-        columns = [values[(index // stride) % self.n]
-                   for values, stride in zip(self.values, self.strides)]
-        return columns if self.inputs.independent else list(self.inputs.transform(
-            np.array(columns)))
+        return self._physical([values[(index // stride) % self.n]
+                               for values, stride in zip(self.values, self.strides)])
+
+    def _physical(self, columns: list) -> list:
+        """Columns of germ-distribution values as physical ones (the law's map; for
+        independent variables, the values themselves, untouched)."""
+        if self.inputs.independent:
+            return columns
+        return list(self.inputs.transform(np.array(columns)))
 
     def __getstate__(self):
         state = dict(self.__dict__)

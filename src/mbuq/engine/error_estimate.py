@@ -167,9 +167,7 @@ def quadrature_estimate(model, basis, grid, values: dict, sizes, centre) -> Esti
     new = None
     failed = np.zeros(0, dtype=bool)
     if points:
-        germ = np.asarray(points, dtype=float)
-        solution = model.solve(np.ascontiguousarray(model.inputs.transform(
-            basis.to_physical(germ).T)))
+        solution = model.solve(model.inputs.physical(basis, np.asarray(points, dtype=float)))
         new, failed = solution.values, np.asarray(solution.failed)
     levels, skipped = {}, set()
     for level, v in values.items():

@@ -214,8 +214,7 @@ class SpectralSetup:
         if grid is None:
             return cls.on(model, basis)
         design, projector = projection_operator(basis, grid)
-        points = np.ascontiguousarray(model.inputs.transform(basis.to_physical(grid.nodes).T))
-        return cls(model, basis, grid, design, projector, points)
+        return cls(model, basis, grid, design, projector, model.inputs.physical(basis, grid.nodes))
 
     @classmethod
     def on(cls, model: Model, basis: Basis, quadrature: str = "tensor", nodes=None,
@@ -229,8 +228,7 @@ class SpectralSetup:
             ("spectral operator",) + key, lambda: _read_only(*projection_operator(basis, grid)))
 
         def support():  # everything below depends on the input law too: it is in the key
-            points = np.ascontiguousarray(
-                model.inputs.transform(basis.to_physical(grid.nodes).T))
+            points = model.inputs.physical(basis, grid.nodes)
             setup = cls(model, basis, grid, design, projector, points)
             corners, probes = setup._corners(), setup._probes()
             _read_only(points, corners, probes.points, probes.variable, probes.low,

@@ -193,6 +193,11 @@ class InputLaw:
                 out[j] = _from_normal(self.marginals[j], z[row])
         return out
 
+    def physical(self, basis, germ) -> np.ndarray:
+        """Physical values ``(n_random, n)``, variables first (the layout a model solves),
+        of germ points ``(n, n_random)`` of ``basis`` (built on :attr:`germs`)."""
+        return np.ascontiguousarray(self.transform(basis.to_physical(germ).T))
+
     def inverse(self, values: np.ndarray) -> np.ndarray:
         """The germ-distribution values ``(n_random, ...)`` of physical values: the inverse
         of :meth:`transform`."""
