@@ -186,7 +186,7 @@ def test_flags_the_method_does_not_take_are_refused(capsys):
     assert main(["run", FOURBAR, "--samples", "10", "--quiet"]) == EXIT_USAGE
     err = capsys.readouterr().err
     assert "unknown option samples for method 'galerkin'" in err
-    assert ("valid options: draws, exceed, max_iter, order, q, quantiles, tol, truncation"
+    assert ("valid options: backend, draws, exceed, max_iter, order, q, quantiles, tol, truncation"
             in err)
     assert main(["run", FOURBAR, "--samples", "10", "--grid", "--quiet"]) == EXIT_USAGE
     assert "unknown options grid, samples" in capsys.readouterr().err

@@ -58,7 +58,9 @@ def test_the_options_table_knows_what_each_model_takes(kind):
     assert list(methods_for(kind)) == [m for m in METHOD_NAMES if m in methods_of(cls)]
     specific = {n for n, o in OPTIONS.items() if set(o.kinds) != set(KINDS) and kind in o.kinds}
     schemes = set().union(*map(set, cls.intrusive.values()))
-    assert specific == set(cls.options) | schemes
+    # A scheme may take an option every kind has (backend: Monte Carlo's too).
+    general = {n for n, o in OPTIONS.items() if set(o.kinds) == set(KINDS)}
+    assert specific == (set(cls.options) | schemes) - general
 
 
 @pytest.mark.parametrize("cls", [KinematicChain, ComputedTorqueLoop])

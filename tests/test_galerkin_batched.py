@@ -88,9 +88,10 @@ EXAMPLE_PROBLEMS = kinematic_examples()
 
 
 def both(problem, method, order, monkeypatch):
-    """The per-step reference and the batched result of one scheme."""
+    """The per-step reference (numpy kernels, the scheme before #15) and the batched result
+    of one scheme (compiled kernels when numba is installed)."""
     monkeypatch.setattr(kinematic_galerkin, "_PER_STEP", True)
-    reference = propagate(problem, method, order=order)
+    reference = propagate(problem, method, order=order, backend="numpy")
     monkeypatch.setattr(kinematic_galerkin, "_PER_STEP", False)
     return reference, propagate(problem, method, order=order)
 

@@ -51,7 +51,7 @@ from ..kinematics.continuation import CORRECTION_RATIO, MOVE_STEP
 from ..model.quantities import QuantitySet
 from ..model.staged import Hoister
 
-__all__ = ["KernelCode", "generate", "ROTATION_MAX", "CODEGEN_VERSION"]
+__all__ = ["KernelCode", "generate", "NumbaPrinter", "ROTATION_MAX", "CODEGEN_VERSION"]
 
 #: Largest change (rad) of a tracked angle carried by rotation; a larger Newton step
 #: or warm-start jump evaluates ``sin``/``cos`` afresh.
@@ -60,7 +60,7 @@ ROTATION_MAX = 0.1
 CODEGEN_VERSION = "3"
 
 
-class _Printer(PythonCodePrinter):
+class NumbaPrinter(PythonCodePrinter):
     """Python source for numba: ``math.*`` functions, floats that round-trip exactly,
     small integer powers as products (numba's ``**`` calls ``pow``)."""
 
@@ -286,7 +286,7 @@ def _generate(problem) -> KernelCode:
     table_names = [str(s) for s in hoist_sample.symbols]
 
     _only_generated_symbols(table + sample + newton + solution + rates + final)
-    printer = _Printer()
+    printer = NumbaPrinter()
     stages = {
         "time": _Stage(printer, "w_t").lines(table_names, table),
         "sample": _Stage(printer, "w_x").lines(sample_targets, sample),

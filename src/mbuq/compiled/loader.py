@@ -28,13 +28,17 @@ import stat
 import sys
 import tempfile
 import threading
+import time
 import types
 from pathlib import Path
 
 from ..errors import BackendError
 from ..io.atomic import write_atomically
 
-__all__ = ["load", "cache_dir", "private_folder"]
+__all__ = ["load", "cache_dir", "private_folder", "CompileNotice", "NOTICE_AFTER"]
+
+#: Seconds of compiling after which :class:`CompileNotice` says on stderr that it compiles.
+NOTICE_AFTER = 1.0
 
 _MODULES: dict = {}
 _LOCK = threading.Lock()
@@ -85,14 +89,15 @@ def cache_dir() -> Path:
                        + "); set MBUQ_CACHE_DIR to a directory of your own")
 
 
-def load(code):
-    """The imported module of a :class:`~mbuq.compiled.codegen.KernelCode` (compiled on
-    first call of its functions, or loaded from numba's cache)."""
+def load(code, prefix: str = "mbuq_mc"):
+    """The imported module of generated code (a :class:`~mbuq.compiled.codegen.KernelCode`
+    or anything with its ``source`` and ``digest``), compiled on first call of its
+    functions or loaded from numba's cache; ``prefix`` names the module file."""
     with _LOCK:
         module = _MODULES.get(code.digest)
         if module is not None:
             return module
-        name = f"mbuq_mc_{code.digest[:32]}"
+        name = f"{prefix}_{code.digest[:32]}"
         path = cache_dir() / f"{name}.py"
         expected = hashlib.sha256(code.source.encode()).hexdigest()
         if _content_digest(path) != expected:
@@ -118,3 +123,27 @@ def _content_digest(path: Path) -> str | None:
         return hashlib.sha256(path.read_bytes()).hexdigest()
     except OSError:
         return None
+
+
+class CompileNotice:
+    """Say on stderr that compiling goes on, once it has taken :data:`NOTICE_AFTER` s, and
+    how long it took (:meth:`done`); ``label`` names what is compiled."""
+
+    def __init__(self, label: str):
+        self.label, self.start = label, time.perf_counter()
+        self.timer = threading.Timer(NOTICE_AFTER, self._say)
+        self.timer.daemon = True
+        self.said = False
+        self.timer.start()
+
+    def _say(self) -> None:
+        self.said = True
+        sys.stderr.write(f"mbuq: compiling the numba kernels of {self.label} (once: they are "
+                         f"cached in {cache_dir()})...\n")
+        sys.stderr.flush()
+
+    def done(self) -> None:
+        self.timer.cancel()
+        if self.said:
+            sys.stderr.write(f"mbuq: compiled in {time.perf_counter() - self.start:.1f} s\n")
+            sys.stderr.flush()

@@ -192,6 +192,14 @@ class Model:
         """
         return None
 
+    def prepare_scheme(self, method: str, setup, options: dict) -> dict:
+        """The options :meth:`galerkin_coefficients` takes, from the scheme's options
+        (:attr:`intrusive`), with what they need prepared now for ``setup`` (a
+        :class:`~mbuq.engine.spectral.SpectralSetup`): the compiled kernels of a
+        ``backend`` option, whose compiling or loading the run's time excludes.
+        Default: the options unchanged."""
+        return dict(options)
+
     def galerkin_coefficients(self, method: str, setup, screened: Solution, **options):
         """Coefficients of an intrusive scheme ``method`` (a key of :attr:`intrusive`).
 

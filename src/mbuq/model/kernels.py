@@ -285,6 +285,12 @@ class KernelSet:
                 self._cache[name] = Kernel(name, getattr(sm, attr), arguments, vector)
         return self._cache[name]
 
+    def together(self, names, *arrays) -> list:
+        """The values of kernels ``names`` at the same arguments, batch first (each as
+        :meth:`Kernel.numpy`); a compiled kernel set
+        (:class:`~mbuq.compiled.pointwise.CompiledKernels`) evaluates them in one pass."""
+        return [getattr(self, name).numpy(*arrays) for name in names]
+
     @cached_property
     def staged(self):
         """The staged kernels of the lean sampling solver

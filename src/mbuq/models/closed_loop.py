@@ -34,17 +34,25 @@ from functools import cached_property
 
 import numpy as np
 
+from ..compiled.pointwise import scheme_kernels
+from ..compiled.state_rhs import state_rhs
 from ..dynamics import inverse_dynamics, mass_positive_definite, plant_motion, simulate
 from ..dynamics.closed_loop import SOLVER, ClosedLoopMotion, ClosedLoopSystem
 from ..dynamics.reduced import ReducedDynamics
 from ..engine.model import Model, Solution, register_model
-from ..errors import OptionError
+from ..errors import BackendError, OptionError
 from ..status import Status
 from .closed_loop_galerkin import galerkin_states, plant_forces_pc
 from .inertials import check_tails, with_violations
 from .kinematic_chain import KinematicChain
 
-__all__ = ["ComputedTorqueLoop", "CONTROL_LEVELS"]
+__all__ = ["ComputedTorqueLoop", "CONTROL_LEVELS", "STATE_COMPILED_FROM"]
+
+#: Quadrature nodes from which ``backend="auto"`` compiles the Galerkin state system's
+#: right-hand side (:mod:`mbuq.compiled.state_rhs`). Compiled, a call costs ~0.7 µs less
+#: per node (SCARA, 625 nodes: 350 ms instead of 808 ms for ~1000 calls), and a fresh
+#: process loads it from the cache in ~0.7 s: repaid from about a thousand nodes.
+STATE_COMPILED_FROM = 1000
 
 #: The levels of a control result, in order.
 CONTROL_LEVELS = ("position", "velocity", "error", "force")
@@ -71,7 +79,7 @@ class ComputedTorqueLoop(Model):
 
     kind = "control"
     options = ("controller_model", "motion", "solver")
-    intrusive = {"galerkin": ()}
+    intrusive = {"galerkin": ("backend",)}
     levels = CONTROL_LEVELS
 
     def __init__(self, problem, controller_model=None, motion=None, solver=None):
@@ -204,10 +212,46 @@ class ComputedTorqueLoop(Model):
                 values[level][..., good] = levels[level]
         return Solution(values, status)
 
-    def galerkin_coefficients(self, method, setup, screened):
+    def prepare_scheme(self, method, setup, options) -> dict:
+        """The Galerkin state system's right-hand side for its ``backend`` option, compiled
+        now (:mod:`mbuq.compiled.state_rhs`, and M, N for the forces:
+        :func:`~mbuq.compiled.pointwise.scheme_kernels`): an open chain's integrated state
+        system; ``"auto"`` compiles from :data:`STATE_COMPILED_FROM` nodes on."""
+        options = dict(options)
+        backend = options.pop("backend")
+        model = self.problem.dynamics_model
+        options["compiled"] = None
+        if self.closed or self._motion == "closed-form" or \
+                backend == "auto" and setup.n_nodes < STATE_COMPILED_FROM:
+            options["kernels"] = (model, "numpy", None)
+            return options
+        label = f"problem {self.problem.name!r} (Galerkin state system)"
+        kernels, name, note = scheme_kernels(self.problem, model, backend, ("mass", "bias"),
+                                             label)
+        if name == "numba":
+            try:
+                options["compiled"] = state_rhs(self.problem, label)
+            except BackendError as exc:
+                if backend == "numba":
+                    raise
+                kernels, name, note = model, "numpy", str(exc)
+        options["kernels"] = (kernels, name, note)
+        return options
+
+    @property
+    def _motion(self) -> str:
+        return self.motion or ("closed-form" if self.controller_model == "plant"
+                               and not self.closed else "integrate")
+
+    def galerkin_coefficients(self, method, setup, screened, *, kernels, compiled):
+        kernels, backend, note = kernels
+        extra = {"backend": backend, **({"backend_note": note} if note else {})}
+        coefficients, info = self._galerkin(setup, kernels, compiled)
+        return coefficients, {**info, **extra}
+
+    def _galerkin(self, setup, kernels, compiled):
         problem = self.problem
-        motion = self.motion or ("closed-form" if self.controller_model == "plant"
-                                 and not self.closed else "integrate")
+        motion = self._motion
         if motion == "closed-form":
             exact = plant_motion(problem)
             coefficients = {level: _deterministic(exact[key], setup.basis.n_terms)
@@ -224,7 +268,8 @@ class ComputedTorqueLoop(Model):
                                 np.nan)
                 coefficients["force"] = np.concatenate([coefficients["force"], blank], -1)
             return coefficients, {"motion": motion}
-        coefficients, info = galerkin_states(problem, setup, self.controller, self.solver)
+        coefficients, info = galerkin_states(problem, setup, self.controller, self.solver,
+                                             kernels, compiled)
         return coefficients, {"motion": motion, **info}
 
 

@@ -24,6 +24,7 @@ import numpy as np
 
 from .. import compiled
 from ..compiled import backend as compiled_backend
+from ..compiled.pointwise import scheme_kernels
 from ..dynamics.constrained import constrained_inverse_dynamics
 from ..engine.model import Model, Solution, register_model
 from ..errors import BackendError, MissingDependencyError
@@ -33,7 +34,12 @@ from ..kinematics.solver import motion_grid
 from ..model.quantities import QuantitySet
 from ..status import Status
 from .inertials import check_tails, with_violations
-from .kinematic_galerkin import galerkin_coefficients
+from .kinematic_galerkin import (
+    COMPILED_FROM,
+    NEWTON_KERNELS,
+    SCHEME_KERNELS,
+    galerkin_coefficients,
+)
 
 __all__ = ["KinematicChain", "KINEMATIC_LEVELS"]
 
@@ -88,7 +94,8 @@ class KinematicChain(Model):
     """
 
     kind = "kinematic"
-    intrusive = {"galerkin": ("tol", "max_iter"), "projected-newton": ("tol", "max_iter")}
+    intrusive = {"galerkin": ("tol", "max_iter", "backend"),
+                 "projected-newton": ("tol", "max_iter", "backend")}
 
     def __init__(self, problem):
         super().__init__(problem)
@@ -183,11 +190,29 @@ class KinematicChain(Model):
                                "forces and reactions of a problem with dynamics run on numpy")
         return compiled_backend.kernel_for(self.problem, self.steps)
 
-    def galerkin_coefficients(self, method, setup, screened, *, tol, max_iter):
+    def prepare_scheme(self, method, setup, options) -> dict:
+        """The scheme's kernels for its ``backend`` option, compiled now (outside the timed
+        run; :func:`~mbuq.compiled.pointwise.scheme_kernels`); ``"auto"`` compiles them
+        from :data:`~mbuq.models.kinematic_galerkin.COMPILED_FROM` points on."""
+        options = dict(options)
+        backend = options.pop("backend")
+        points = setup.n_nodes * self.n_times
+        if not self.problem.symbolic.u_index or backend == "auto" and points < COMPILED_FROM:
+            options["kernels"] = (self.problem.kernels, "numpy", None)
+            return options
+        options["kernels"] = scheme_kernels(
+            self.problem, self.problem.kernels, backend, SCHEME_KERNELS,
+            f"problem {self.problem.name!r} (Galerkin)", together=(NEWTON_KERNELS,))
+        return options
+
+    def galerkin_coefficients(self, method, setup, screened, *, tol, max_iter, kernels):
+        kernels, backend, note = kernels
+        extra = {"backend": backend, **({"backend_note": note} if note else {})}
         if not self.problem.symbolic.u_index:
             # An open chain has no constraints to solve: every quantity is an explicit
             # function of ζ, and both intrusive schemes reduce to its projection.
-            return setup.project_solution(screened), {"newton_iterations": 0}
+            return setup.project_solution(screened), {"newton_iterations": 0, **extra}
         q_nodes = np.transpose(screened.state["q"], (2, 1, 0))  # (n_nodes, n_t, n)
-        return galerkin_coefficients(method, self.problem, self.quantity_set, setup, q_nodes,
-                                     tol, max_iter)
+        levels, info = galerkin_coefficients(method, self.problem, self.quantity_set, setup,
+                                             q_nodes, tol, max_iter, kernels)
+        return levels, {**info, **extra}

@@ -43,7 +43,8 @@ from ..errors import ConvergenceError, SingularConfigurationError
 from ..kinematics.linalg import solve_stacked
 from ..kinematics.solver import output_levels
 
-__all__ = ["galerkin_coefficients", "NEWTON_RTOL", "LINEAR_RTOL"]
+__all__ = ["galerkin_coefficients", "NEWTON_RTOL", "LINEAR_RTOL", "NEWTON_KERNELS",
+           "SCHEME_KERNELS"]
 
 #: Largest cost (n_terms·k)²·n_nodes of forming the block Jacobian densely; above
 #: it the Galerkin systems are solved matrix-free by preconditioned GMRES.
@@ -58,12 +59,24 @@ LINEAR_RTOL = 1e-11
 #: block Jacobians of several time steps are formed in one matrix product; more time steps
 #: are formed in chunks under it (32 MiB), so a long motion does not hold them all.
 DENSE_CHUNK = 2**22
+#: The kernels every Newton iteration evaluates at the same points (compiled as one pass).
+NEWTON_KERNELS = ("phi", "phi_u")
+#: Every kernel the schemes evaluate at the nodes, for :mod:`mbuq.compiled.pointwise`.
+SCHEME_KERNELS = ("phi_u", "phi_v", "gamma", "outputs", "outputs_q", "outputs_qd",
+                  "psi_gamma")
+#: Points (quadrature nodes × time steps) from which ``backend="auto"`` evaluates the
+#: kernels compiled: below it the numpy kernels are used. Compiled, Φ and Φ_u of a point
+#: take ~0.1 µs instead of ~0.3 µs (five-bar, 22 599 points: 1.8 ms instead of 6.1 ms
+#: per Newton iteration), but a fresh process loads the compiled kernels from the cache
+#: in ~0.8 s (importing numba included), which a run repays only on large grids.
+COMPILED_FROM = 500_000
 #: Solve each time step on its own, as before the batched scheme (#15): the reference
 #: path the tests compare the batched one against.
 _PER_STEP = False
 
 
-def galerkin_coefficients(method, problem, quantities, setup, q_nodes, tol, max_iter):
+def galerkin_coefficients(method, problem, quantities, setup, q_nodes, tol, max_iter,
+                          kernels=None):
     """Coefficients ``{level: (n_terms, n_t, n_quantities)}`` and information of one
     intrusive scheme on a closed chain; see the module docstring.
 
@@ -80,19 +93,25 @@ def galerkin_coefficients(method, problem, quantities, setup, q_nodes, tol, max_
         ``max|ΔU| ≤ tol · max(1, max|U|)`` (the thesis's 1e-9).
     max_iter : int
         Iteration budget per time step.
+    kernels : mbuq.model.kernels.KernelSet or mbuq.compiled.pointwise.CompiledKernels, optional
+        The kernels Φ, Φ_u, Φ_v, γ and the outputs are evaluated with (default: the
+        problem's numpy kernels).
     """
+    kernels = problem.kernels if kernels is None else kernels
     if _PER_STEP:
         return _per_step_coefficients(method, problem, quantities, setup, q_nodes, tol,
-                                      max_iter)
-    return _batched_coefficients(method, problem, quantities, setup, q_nodes, tol, max_iter)
+                                      max_iter, kernels)
+    return _batched_coefficients(method, problem, quantities, setup, q_nodes, tol, max_iter,
+                                 kernels)
 
 
-def _per_step_coefficients(method, problem, quantities, setup, q_nodes, tol, max_iter):
+def _per_step_coefficients(method, problem, quantities, setup, q_nodes, tol, max_iter,
+                           kern):
     """The reference path (the scheme before #15): each time step on its own, one Newton
     iteration of one time step per call of the kernels. Arguments and result as
     :func:`galerkin_coefficients`."""
     step = _galerkin_step if method == "galerkin" else _projected_step
-    kern, sm = problem.kernels, problem.symbolic
+    sm = problem.symbolic
     u_idx, v_idx = sm.u_index, sm.v_index
     parameters = problem.parameter_values(setup.points.T)
     times = problem.time if problem.time is not None else np.array([0.0])
@@ -294,9 +313,9 @@ def _projected_step(setup, S, kern, U, v, vd, vdd, u_idx, v_idx, n, tol, max_ite
 # takes exactly the Newton sequence it takes on its own (:func:`_per_step_coefficients`).
 
 
-def _batched_coefficients(method, problem, quantities, setup, q_nodes, tol, max_iter):
+def _batched_coefficients(method, problem, quantities, setup, q_nodes, tol, max_iter, kern):
     """:func:`galerkin_coefficients` with every time step solved together."""
-    kern, sm = problem.kernels, problem.symbolic
+    sm = problem.symbolic
     u_idx, v_idx = sm.u_index, sm.v_index
     parameters = problem.parameter_values(setup.points.T)                # (n_nodes, m)
     times = problem.time if problem.time is not None else np.array([0.0])
@@ -457,8 +476,9 @@ def _batched_galerkin(setup, S, kern, U, drive, index, tol, max_iter, times):
     pairs = _pair_weights(setup) if dense else None
 
     def update(q, active, U_active):
-        residual = P @ kern.phi.numpy(q, S)
-        systems = _BlockSystems(setup, kern.phi_u.numpy(q, S), times[active], pairs)
+        phi, jac_u = kern.together(NEWTON_KERNELS, q, S)
+        residual = P @ phi
+        systems = _BlockSystems(setup, jac_u, times[active], pairs)
         dU = systems.solve(-residual, "position", NEWTON_RTOL)
         return U_active + dU, dU
 
@@ -505,8 +525,8 @@ def _batched_projected(setup, S, kern, U, drive, index, tol, max_iter, times):
     u_idx = index[0]
 
     def update(q, active, U_active):
-        step = _batched_pointwise(kern.phi_u.numpy(q, S), -kern.phi.numpy(q, S),
-                                  times[active], "position")
+        phi, jac_u = kern.together(NEWTON_KERNELS, q, S)
+        step = _batched_pointwise(jac_u, -phi, times[active], "position")
         U_new = P @ (q[..., u_idx] + step)
         return U_new, U_new - U_active
 

@@ -1,0 +1,173 @@
+"""The intrusive schemes on compiled kernels (#15) against the same schemes on numpy.
+
+Reference: ``backend="numpy"`` of the same call, itself tested against closed forms and
+the per-time-step scheme (tests/test_galerkin_batched.py, tests/test_control_nominal.py).
+The compiled kernels evaluate the same expressions in another order of operations, so
+every coefficient must agree to 1e-12 of its quantity's largest (the kinematic Newton
+solves stop at the same iterate to rounding; the control state system is integrated with
+adaptive steps, which carry the rounding differences along the motion), with the same
+Newton iteration counts. Also: the backend option's selection and errors, the generated
+source (no text of the problem in it), the verified cache and the compiling notice.
+"""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import mbuq
+from mbuq import compiled, propagate
+from mbuq.compiled import loader, pointwise
+from mbuq.errors import MissingDependencyError
+from mbuq.models import closed_loop
+
+EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
+needs_numba = pytest.mark.skipif(not compiled.available(), reason="numba is not installed")
+
+INTEGRAL = """
+name = "one link under PID computed torque, nominal controller"
+[parameters]
+m = { distribution = "uniform", low = 0.9, high = 1.1 }
+l = 0.5
+g = 9.81
+[coordinates]
+theta = { driven = true }
+[dynamics]
+kinetic = "m*l**2*theta_dot**2/6"
+potential = "m*g*l/2*sin(theta)"
+[trajectory]
+theta = "sin(t)"
+[control]
+law = "computed-torque"
+kp = [25.0]
+kd = [10.0]
+ki = [4.0]
+initial_error = [0.05]
+controller_model = "nominal"
+[time]
+start = 0.0
+stop = 1.0
+steps = 11
+"""
+
+
+def assert_same(reference, compiled_result, rtol=1e-12):
+    """Every coefficient within ``rtol`` of its quantity's largest."""
+    assert compiled_result.extra["backend"] == "numba"
+    assert reference.extra["backend"] == "numpy"
+    for key in ("newton_iterations",):
+        assert compiled_result.extra.get(key) == reference.extra.get(key)
+    for level, quantities in reference.results.items():
+        for name, want in quantities.items():
+            got = compiled_result.results[level][name].coefficients
+            scale = np.max(np.abs(want.coefficients), initial=0.0)
+            np.testing.assert_allclose(got, want.coefficients, rtol=0, atol=rtol * scale,
+                                       err_msg=f"{level} {name}")
+
+
+def both(problem, method, **options):
+    return (propagate(problem, method, backend="numpy", **options),
+            propagate(problem, method, backend="numba", **options))
+
+
+@needs_numba
+@pytest.mark.parametrize("method", ["galerkin", "projected-newton"])
+@pytest.mark.parametrize("name, order", [("fourbar_2d.toml", 3), ("slider_crank.toml", 2),
+                                         ("fourbar_torque.toml", 1)])
+def test_kinematic_schemes(name, order, method):
+    """One configuration, a motion, and a motion with bodies (forces and reactions)."""
+    assert_same(*both(mbuq.load(EXAMPLES / name), method, order=order))
+
+
+@needs_numba
+@pytest.mark.parametrize("name, options", [
+    ("two_link_ctc.toml", {"order": 2}),
+    ("scara_ctc.toml", {"order": 1}),
+])
+def test_control_state_system(name, options):
+    """The nominal setting's Galerkin state system with its right-hand side compiled."""
+    problem = mbuq.load(EXAMPLES / name)
+    assert_same(*both(problem, "galerkin", controller_model="nominal", **options))
+
+
+@needs_numba
+def test_control_state_system_with_integral_action():
+    assert_same(*both(mbuq.loads(INTEGRAL, source="pid.toml"), "galerkin", order=3))
+
+
+def test_auto_backend(monkeypatch):
+    """auto: numpy below the size from which compiling pays (a one-configuration four-bar),
+    numpy with the reason where numba is missing; numba asked for without it is an
+    error."""
+    problem = mbuq.load(EXAMPLES / "fourbar_2d.toml")
+    assert propagate(problem, "galerkin", order=2).extra["backend"] == "numpy"
+    monkeypatch.setattr(pointwise, "available", lambda: False)
+    monkeypatch.setattr(closed_loop, "STATE_COMPILED_FROM", 0)
+    control = mbuq.loads(INTEGRAL, source="pid.toml")
+    result = propagate(control, "galerkin", order=1)
+    assert result.extra["backend"] == "numpy" and "numba" in result.extra["backend_note"]
+    with pytest.raises(MissingDependencyError, match="backend='numba'"):
+        propagate(problem, "galerkin", order=2, backend="numba")
+
+
+@needs_numba
+def test_generated_source_holds_no_problem_text(tmp_path, monkeypatch):
+    """Names that would be code if pasted into the source never reach it."""
+    monkeypatch.setenv("MBUQ_CACHE_DIR", str(tmp_path / "cache"))
+    text = (EXAMPLES / "fourbar_1d.toml").read_text()
+    problem = mbuq.loads(text, source=f'{tmp_path}/"""evil""".toml')
+    kernel = pointwise.PointwiseKernel([problem.kernels.phi_u, problem.kernels.phi])
+    source = kernel.code.source
+    names = problem.parameter_names + problem.coordinate_names
+    assert not any(name in source for name in names if len(name) > 2)
+    assert "evil" not in source
+    q = np.array([[np.pi / 3, 0.3, 1.2]])
+    s = problem.parameter_values()[None, :]
+    for got, want in zip(kernel.values(q, s), (problem.kernels.phi_u.numpy(q, s),
+                                               problem.kernels.phi.numpy(q, s))):
+        np.testing.assert_allclose(got, want, rtol=1e-14, atol=1e-15)
+
+
+@needs_numba
+def test_cached_module_is_verified_and_compiling_is_announced(tmp_path, monkeypatch, capsys):
+    """A tampered cached module is rewritten before use; compiling longer than the notice
+    delay is said on stderr."""
+    monkeypatch.setenv("MBUQ_CACHE_DIR", str(tmp_path))
+    monkeypatch.setattr(loader, "_MODULES", {})
+    monkeypatch.setattr(loader, "NOTICE_AFTER", 0.0)
+    problem = mbuq.load(EXAMPLES / "fourbar_1d.toml")
+    code = pointwise.PointwiseKernel([problem.kernels.phi]).code
+    path = tmp_path / f"mbuq_pw_{code.digest[:32]}.py"
+    path.write_text("raise SystemExit('a tampered kernel must never be imported')\n")
+    monkeypatch.setattr(loader, "_MODULES", {})
+    found = pointwise.compiled_kernels(problem, problem.kernels, ["phi"], "the test problem")
+    assert path.read_text() == code.source
+    assert "compiling the numba kernels of the test problem" in capsys.readouterr().err
+    q = np.array([[np.pi / 3, 0.3, 1.2], [1.0, 0.2, 1.0]])
+    s = problem.parameter_values()[None, :]
+    np.testing.assert_allclose(found.phi.numpy(q, s), problem.kernels.phi.numpy(q, s),
+                               rtol=1e-14, atol=1e-15)
+
+
+@needs_numba
+def test_broadcasting_matches_numpy():
+    """Group arrays varying along trailing batch axes, along leading ones (copied), and
+    scalar groups, as :meth:`Kernel.numpy`."""
+    problem = mbuq.load(EXAMPLES / "slider_crank.toml")
+    kernels = pointwise.compiled_kernels(problem, problem.kernels, ["phi_u", "drive"],
+                                         "the test problem")
+    rng = np.random.default_rng(3)
+    n, m = len(problem.symbolic.q), len(problem.symbolic.s)
+    s = problem.parameter_values()[None, :] * (1 + 0.01 * rng.standard_normal((7, m)))
+    q = rng.standard_normal((5, 7, n))
+    np.testing.assert_allclose(kernels.phi_u.numpy(q, s), problem.kernels.phi_u.numpy(q, s),
+                               rtol=1e-14, atol=1e-14)
+    lead = s[:, None, :]                                   # (7, 1, m) against (7, 5, n)
+    q2 = rng.standard_normal((7, 5, n))
+    np.testing.assert_allclose(kernels.phi_u.numpy(q2, lead),
+                               problem.kernels.phi_u.numpy(q2, lead), rtol=1e-14, atol=1e-14)
+    times = np.linspace(0, 1, 4)[:, None]
+    np.testing.assert_allclose(kernels.drive.numpy(s, times), problem.kernels.drive.numpy(s, times),
+                               rtol=1e-14, atol=1e-14)
+    np.testing.assert_allclose(kernels.drive.numpy(s, 0.5), problem.kernels.drive.numpy(s, 0.5),
+                               rtol=1e-14, atol=1e-14)
