@@ -55,7 +55,7 @@ def assert_same(reference, compiled_result, rtol=1e-12):
     """Every coefficient within ``rtol`` of its quantity's largest."""
     assert compiled_result.extra["backend"] == "numba"
     assert reference.extra["backend"] == "numpy"
-    for key in ("newton_iterations",):
+    for key in ("newton_iterations", "node_solves"):
         assert compiled_result.extra.get(key) == reference.extra.get(key)
     for level, quantities in reference.results.items():
         for name, want in quantities.items():
@@ -66,14 +66,21 @@ def assert_same(reference, compiled_result, rtol=1e-12):
 
 
 def both(problem, method, **options):
-    return (propagate(problem, method, backend="numpy", **options),
-            propagate(problem, method, backend="numba", **options))
+    """The numpy and the compiled run of one scheme (compiled node solves too, for a
+    kinematic chain: its ``extra["node_solves"]`` says which)."""
+    reference = propagate(problem, method, backend="numpy", **options)
+    fast = propagate(problem, method, backend="numba", **options)
+    if "node_solves" in fast.extra and problem.kind == "kinematic":
+        assert fast.extra["node_solves"] == "numba" or not problem.symbolic.u_index
+        fast.extra["node_solves"] = reference.extra["node_solves"]
+    return reference, fast
 
 
 @needs_numba
 @pytest.mark.parametrize("method", ["galerkin", "projected-newton"])
-@pytest.mark.parametrize("name, order", [("fourbar_2d.toml", 3), ("slider_crank.toml", 2),
-                                         ("fourbar_torque.toml", 1)])
+@pytest.mark.parametrize("name, order", [
+    ("fourbar_2d.toml", 3), ("slider_crank.toml", 2),
+    pytest.param("fourbar_torque.toml", 1, marks=pytest.mark.slow)])
 def test_kinematic_schemes(name, order, method):
     """One configuration, a motion, and a motion with bodies (forces and reactions)."""
     assert_same(*both(mbuq.load(EXAMPLES / name), method, order=order))
@@ -82,7 +89,7 @@ def test_kinematic_schemes(name, order, method):
 @needs_numba
 @pytest.mark.parametrize("name, options", [
     ("two_link_ctc.toml", {"order": 2}),
-    ("scara_ctc.toml", {"order": 1}),
+    pytest.param("scara_ctc.toml", {"order": 1}, marks=pytest.mark.slow),
 ])
 def test_control_state_system(name, options):
     """The nominal setting's Galerkin state system with its right-hand side compiled."""
@@ -171,3 +178,43 @@ def test_broadcasting_matches_numpy():
                                rtol=1e-14, atol=1e-14)
     np.testing.assert_allclose(kernels.drive.numpy(s, 0.5), problem.kernels.drive.numpy(s, 0.5),
                                rtol=1e-14, atol=1e-14)
+
+
+@needs_numba
+@pytest.mark.parametrize("name, order", [
+    ("slider_crank.toml", 3), ("fourbar_2d.toml", 2),
+    pytest.param("fourbar_torque.toml", 1, marks=pytest.mark.slow)])
+def test_nisp_on_compiled_node_solves(name, order):
+    """NISP's nodes solved by the compiled kernel: the same expansion (the node values
+    agree to rounding, the forces and reactions are the numpy path's functions of them)."""
+    reference, fast = (propagate(mbuq.load(EXAMPLES / name), "nisp", order=order,
+                                 backend=backend) for backend in ("numpy", "numba"))
+    assert (reference.extra["backend"], fast.extra["backend"]) == ("numpy", "numba")
+    fast.extra.pop("newton_iterations", None)
+    assert_same(reference, fast)
+
+
+@needs_numba
+def test_compiled_node_solves_hand_failures_to_the_numpy_path():
+    """Samples the compiled kernel cannot settle (a loop that does not close for part of
+    the range) are solved by the numpy path: the same statuses and values."""
+    from mbuq.models import KinematicChain
+    from reference.fourbar import failing_fourbar_text
+
+    problem = mbuq.loads(failing_fourbar_text(), source="failing.toml")
+    model = KinematicChain(problem)
+    model.prepare()
+    x = np.linspace(5.5, 7.5, 41)[None, :]
+    want, got = model.solve(x), model.solve_compiled(x)
+    assert np.any(want.status != 0) and np.array_equal(got.status, want.status)
+    for level, values in want.values.items():
+        np.testing.assert_allclose(got.values[level], values, rtol=1e-12, atol=1e-13,
+                                   equal_nan=True)
+
+
+def test_a_kind_without_compiled_node_solves_refuses_numba():
+    from mbuq.errors import OptionError
+
+    problem = mbuq.load(EXAMPLES / "ur5_tolerances.toml")
+    with pytest.raises(OptionError, match="no compiled solver for quadrature nodes"):
+        propagate(problem, "nisp", order=1, backend="numba")

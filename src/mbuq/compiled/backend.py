@@ -80,6 +80,7 @@ class CompiledKernel:
         self._empty_grid = np.zeros((self.code.n_random, 1))
         self._empty_x = np.zeros((self.code.n_random, 0))
         self._no_strides = np.ones(self.code.n_random, dtype=np.int64)
+        self._no_store = np.zeros((0, self.n_values))
         # Compile now (or load numba's cache), so that run times exclude it.
         self.run(self.state(1), x=self._empty_x)
 
@@ -90,7 +91,7 @@ class CompiledKernel:
                            np.zeros(max(1, chunk), dtype=np.int64))
 
     def run(self, state: KernelState, *, x=None, grid=None, strides=None, start: int = 0,
-            size: int | None = None) -> np.ndarray:
+            size: int | None = None, store=None) -> np.ndarray:
         """Solve one chunk and accumulate it into ``state``.
 
         Parameters
@@ -101,6 +102,9 @@ class CompiledKernel:
             Instead of ``x``: the full-factorial design's values per variable
             ``(n_random, n)``, the place values of its index digits, and the
             first index and count of the chunk's samples.
+        store : ndarray, shape (size, n_values), optional
+            Where each sample's values are written instead of accumulated
+            (:meth:`values`); a flagged sample's row is left undefined.
 
         Returns
         -------
@@ -120,8 +124,22 @@ class CompiledKernel:
         n_hard = self.module.run(
             x, values, strides, grid_mode, int(start), int(size), self.times, self.outputs,
             self.n_t, self.tab, TOL, MAX_ITER, SINGULAR_TOL, ROTATION_MAX, WATCH, state.shift,
-            state.sums, state.counts, state.mom, state.vals, state.hard)
+            state.sums, state.counts, state.mom, state.vals, state.hard,
+            self._no_store if store is None else store)
         return state.hard[:n_hard].copy()
+
+    def values(self, x) -> tuple:
+        """Every sample's values, not accumulated: ``(values, flagged)`` with ``values``
+        of shape ``(3, n_quantities, n_t, size)`` (levels position, velocity,
+        acceleration; the problem's reported quantities) for random-variable values ``x``
+        ``(n_random, size)``, and the offsets of the samples flagged for the numpy path
+        (their values undefined)."""
+        x = np.ascontiguousarray(x, dtype=float)
+        size = x.shape[1]
+        store = np.empty((size, self.n_values))
+        flagged = self.run(self.state(size), x=x, store=store)
+        shape = (size, 3, self.code.n_quantities, self.n_t)
+        return np.moveaxis(store.reshape(shape), 0, -1), flagged
 
     def moments(self, state: KernelState) -> dict:
         """``{level: RunningMoments}`` of what ``state`` accumulated (flushes it), arrays of

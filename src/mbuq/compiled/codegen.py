@@ -57,7 +57,7 @@ __all__ = ["KernelCode", "generate", "NumbaPrinter", "ROTATION_MAX", "CODEGEN_VE
 #: or warm-start jump evaluates ``sin``/``cos`` afresh.
 ROTATION_MAX = 0.1
 #: Part of every kernel's digest: bump when the generated code's shape changes.
-CODEGEN_VERSION = "3"
+CODEGEN_VERSION = "4"
 
 
 class NumbaPrinter(PythonCodePrinter):
@@ -403,9 +403,12 @@ def _assemble(problem, stages, table_names, k, n_random, n_q, timed, coefficient
     load_table = [f"{name} = tab[j, {m}]" for m, name in enumerate(table_names)]
     body = ["@njit(**_JIT)",
             "def run(X, G, strides, grid, start, size, times, outputs, n_out, tab, tol, max_iter,",
-            "        singular_tol, rotation_max, watch, shift, sums, counts, mom, vals, hard):",
-            '    """Solve samples ``start .. start + size`` and accumulate their moments;',
-            "    returns how many were flagged (their offsets in ``hard``).\"\"\"",
+            "        singular_tol, rotation_max, watch, shift, sums, counts, mom, vals, hard,",
+            "        store):",
+            '    """Solve samples ``start .. start + size`` and accumulate their moments (or,',
+            "    when ``store`` has rows, write each sample's values to its row); returns how",
+            "    many were flagged (their offsets in ``hard``).\"\"\"",
+            "    keep = store.shape[0] > 0",
             "    singular_tol2 = singular_tol * singular_tol", "    n_t = times.shape[0]",
             "    n_hard = 0"]
     if k >= 3:
@@ -509,7 +512,10 @@ def _assemble(problem, stages, table_names, k, n_random, n_q, timed, coefficient
     # Internal steps of the continuation are solved but not reported.
     inner += (["slot = outputs[j]", "if slot >= 0:"] + _indent(stores, 1)) if timed else stores
     body += _indent(inner, 3)
-    body += ["        if ok:", "            ok = accumulate(vals, shift, sums, counts, mom)",
+    body += ["        if ok and keep:", "            for p in range(vals.shape[0]):",
+             "                if not math.isfinite(vals[p]):", "                    ok = False",
+             "                store[i, p] = vals[p]",
+             "        elif ok:", "            ok = accumulate(vals, shift, sums, counts, mom)",
              "        if not ok:", "            hard[n_hard] = i", "            n_hard += 1",
              "    return n_hard", ""]
     return "\n".join(head + body)

@@ -42,9 +42,10 @@ def intrusive(method: str):
         setup = SpectralSetup.build(model, basis_of(model, order, truncation, q))
         prepared = time.perf_counter()
         # Compiled kernels are generated, compiled or loaded here: not propagation time.
+        solver, nodes_on = model.node_solver(scheme_options.get("backend", "numpy"), setup)
         scheme_options = model.prepare_scheme(method, setup, scheme_options)
         preparing = time.perf_counter() - prepared
-        screened = setup.solve_nodes(screen=True)
+        screened = setup.solve_nodes(screen=True, solver=solver)
         coefficients, extra = model.galerkin_coefficients(method, setup, screened,
                                                           **scheme_options)
         solved = time.perf_counter()
@@ -54,7 +55,8 @@ def intrusive(method: str):
         warnings = kink_warnings(model, setup, screened)
         return setup.result(method, coefficients, wall, estimate, samples=None, seed=None,
                             nodes=setup.n_nodes,
-                            extra={"quadrature": setup.grid.kind, **extra},
+                            extra={"quadrature": setup.grid.kind, "node_solves": nodes_on,
+                                   **extra},
                             warnings=warnings)
 
     run.__name__ = run.__qualname__ = method.replace("-", "_")

@@ -58,7 +58,7 @@ METHODS = {m.name: m for m in (
            "intrusive stochastic Galerkin", intrusive=True),
     Method("projected-newton", intrusive("projected-newton"), _BASIS,
            "the thesis's projected Newton scheme", intrusive=True),
-    Method("nisp", nisp, _BASIS + ("quadrature", "nodes", "level"),
+    Method("nisp", nisp, _BASIS + ("quadrature", "nodes", "level", "backend"),
            "non-intrusive spectral projection (quadrature)"),
     Method("regression", regression, _BASIS + ("oversampling", "seed"),
            "least-squares polynomial chaos on random points"),

@@ -192,6 +192,19 @@ class Model:
         """
         return None
 
+    def node_solver(self, backend: str, setup):
+        """The function the spectral methods solve their nodes, corners and probes with
+        (:meth:`SpectralSetup.solve_nodes <mbuq.engine.spectral.SpectralSetup.solve_nodes>`)
+        for the ``backend`` option (``"numpy"``, ``"numba"``, ``"auto"``) on ``setup``'s
+        grid, prepared now (its compiled code loaded), before the timed run, and the
+        name of what it runs on (``"numpy"`` or ``"numba"``); None for the model's own
+        :meth:`solve` and :meth:`screen`. Default: None; ``"numba"`` is refused (no
+        compiled solver for this kind)."""
+        if backend == "numba":
+            raise OptionError(f"backend='numba': {self.kind} problems have no compiled solver "
+                              "for quadrature nodes; use backend='numpy' or 'auto'")
+        return None, "numpy"
+
     def prepare_scheme(self, method: str, setup, options: dict) -> dict:
         """The options :meth:`galerkin_coefficients` takes, from the scheme's options
         (:attr:`intrusive`), with what they need prepared now for ``setup`` (a

@@ -57,7 +57,7 @@ def _check_resolution(basis, quadrature: str, nodes, level) -> None:
                           f"level of at least the order ({top}) to resolve the expansion")
 
 
-def nisp(model, *, order, truncation, q, quadrature, nodes, level):
+def nisp(model, *, order, truncation, q, quadrature, nodes, level, backend="numpy"):
     """Non-intrusive spectral projection; see the module docstring.
 
     Parameters
@@ -72,6 +72,10 @@ def nisp(model, *, order, truncation, q, quadrature, nodes, level):
         Tensor grid nodes per variable (None: the intrusive methods' grid, ``2 order + 1``).
     level : int or None
         Smolyak level (None: ``order``).
+    backend : {"numpy", "numba", "auto"}
+        How the nodes are solved (:meth:`Model.node_solver
+        <mbuq.engine.model.Model.node_solver>`); loading compiled code is not counted in
+        the wall time.
 
     Returns
     -------
@@ -82,16 +86,20 @@ def nisp(model, *, order, truncation, q, quadrature, nodes, level):
                      level=level)
     _check_resolution(basis, quadrature, nodes, level)
     setup = SpectralSetup.on(model, basis, quadrature, nodes, level)
-    solution = setup.solve_nodes()
+    prepared = time.perf_counter()
+    solver, nodes_on = model.node_solver(backend, setup)
+    preparing = time.perf_counter() - prepared
+    solution = setup.solve_nodes(solver=solver)
     coefficients = setup.project_solution(solution)
-    wall = time.perf_counter() - start
+    wall = time.perf_counter() - start - preparing
     # The Smolyak level in force (a user's Smolyak grid: default the order; the default
     # grid's Smolyak fallback, None: order + 1).
     smolyak = (order if level is None else int(level)) if quadrature == "smolyak" else None
     estimate = _timed(nisp_estimate, model, setup, solution, coefficients, smolyak)
     warnings = kink_warnings(model, setup, solution)
     return setup.result("nisp", coefficients, wall, estimate, samples=None, seed=None,
-                        nodes=setup.n_nodes, extra={"quadrature": setup.grid.kind},
+                        nodes=setup.n_nodes, extra={"quadrature": setup.grid.kind,
+                                                    "backend": nodes_on},
                         warnings=warnings)
 
 

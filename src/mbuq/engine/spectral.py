@@ -244,7 +244,7 @@ class SpectralSetup:
         return self.grid.n_nodes
 
     # -- solves at the nodes ------------------------------------------------------------
-    def solve_nodes(self, screen: bool = False) -> Solution:
+    def solve_nodes(self, screen: bool = False, solver=None) -> Solution:
         """The model solved (or screened) at the nodes, after checking the support.
 
         The check also covers the corners of the support of the bounded random
@@ -254,6 +254,8 @@ class SpectralSetup:
         reported even when every node assembles. A model whose :meth:`Model.screen` is
         its solve gets one call on everything; one with a cheaper screen is screened
         everywhere first and solved (``screen=False``) at the nodes and corners only.
+        ``solver`` (:meth:`Model.node_solver`), when given, replaces the model's solve
+        (and a screen that is its solve) there.
 
         Raises
         ------
@@ -271,7 +273,7 @@ class SpectralSetup:
         if screen or type(model).screen is Model.screen:
             # One call on nodes, corners and probes together (a model without a screen of
             # its own screens by solving).
-            solution = (model.screen if screen else model.solve)(points)
+            solution = (solver or (model.screen if screen else model.solve))(points)
             status = solution.status
         else:
             # A model with a screen of its own (a closed loop: the mass matrix along the

@@ -212,6 +212,11 @@ class ComputedTorqueLoop(Model):
                 values[level][..., good] = levels[level]
         return Solution(values, status)
 
+    def node_solver(self, backend, setup):
+        """The model's own solve and screen: the ``backend`` of a control problem is its
+        Galerkin state system's (:meth:`prepare_scheme`)."""
+        return None, "numpy"
+
     def prepare_scheme(self, method, setup, options) -> dict:
         """The Galerkin state system's right-hand side for its ``backend`` option, compiled
         now (:mod:`mbuq.compiled.state_rhs`, and M, N for the forces:

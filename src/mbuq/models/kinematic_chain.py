@@ -43,6 +43,15 @@ from .kinematic_galerkin import (
 
 __all__ = ["KinematicChain", "KINEMATIC_LEVELS"]
 
+#: The numpy solve's cost of one continuation step, and of one point in it (s), measured
+#: on the 2-core reference machine (slider-crank, 200 samples: 0.7 ms + 1 µs per point
+#: per step); loading a compiled kernel from the cache in a fresh process, numba's
+#: import included, takes about LOAD_SECONDS. ``backend="auto"`` solves the nodes
+#: compiled when the numpy solve would take longer than that.
+STEP_SECONDS = 7e-4
+POINT_STEP_SECONDS = 1e-6
+LOAD_SECONDS = 0.6
+
 #: The levels of a kinematic result, in order.
 KINEMATIC_LEVELS = ("position", "velocity", "acceleration")
 #: Samples per batch for one configuration: measured fastest on a 2-core machine for the
@@ -162,6 +171,71 @@ class KinematicChain(Model):
         values = {"position": np.concatenate([q[index], z]),
                   "velocity": np.concatenate([qd[index], zd]),
                   "acceleration": np.concatenate([qdd[index], zdd])}
+        return self._solution(values, (q, qd, qdd), status, columns, size)
+
+    def node_solver(self, backend, setup):
+        """:meth:`solve_compiled` for ``backend="numba"`` (an error where this problem
+        has no compiled kernel: numba missing, a redundant system, velocity outputs), and
+        for ``"auto"`` where it has one and the numpy solve would take longer than loading
+        it (:data:`LOAD_SECONDS`); else None (:meth:`solve`). The kernel is loaded now.
+        Returns the function and ``"numba"`` or ``"numpy"``."""
+        if backend == "numpy" or not self.problem.symbolic.u_index:
+            return None, "numpy"  # an open chain: explicit functions, nothing to solve
+        if backend == "auto":
+            steps = 1 if self.steps is None else self.steps[0].size
+            numpy_seconds = steps * (STEP_SECONDS + POINT_STEP_SECONDS * setup.n_nodes)
+            if numpy_seconds < LOAD_SECONDS or not compiled.available():
+                return None, "numpy"
+        elif not compiled.available():
+            raise MissingDependencyError("backend='numba': numba is not installed (pip "
+                                         "install 'mbuq[fast]', or use backend='numpy')")
+        try:
+            compiled_backend.kernel_for(self.problem, self.steps)
+        except BackendError:
+            if backend == "numba":
+                raise
+            return None, "numpy"
+        return self.solve_compiled, "numba"
+
+    def solve_compiled(self, x) -> Solution:
+        """:meth:`solve` with the kinematics of every sample solved by the compiled kernel
+        (:meth:`CompiledKernel.values <mbuq.compiled.backend.CompiledKernel.values>`): a
+        sample it flags (not converged, untrusted continuation step, near a singular
+        configuration, a non-finite value) is solved by :meth:`solve`, which classifies
+        it, so the statuses are the numpy path's. Forces and reactions are computed
+        from the motion as in :meth:`solve`."""
+        x = np.asarray(x, dtype=float)
+        size = x.shape[1]
+        kernel = compiled_backend.kernel_for(self.problem, self.steps)
+        found, flagged = kernel.values(x)                         # (3, n_q, n_t, size)
+        sm = self.problem.symbolic
+        columns = self.problem.kernels.parameters.function(*x)
+        parameters = np.stack([np.broadcast_to(c, (size,)) for c in columns], axis=-1) \
+            if columns else np.zeros((size, 0))
+        times = np.zeros(1) if self.times is None else self.times
+        drive = self.problem.kernels.drive.numpy(parameters, times[:, None])  # (n_t, B, 3, r)
+        n, k = len(sm.q), len(sm.u_index)
+        motion = np.empty((3, n, times.size, size))
+        motion[:, list(sm.u_index)] = found[:, :k]
+        motion[:, list(sm.v_index)] = np.transpose(drive, (2, 3, 0, 1))
+        status = np.zeros((times.size, size), dtype=np.int8)
+        motion[..., flagged] = np.nan  # undefined there: solved again below
+        found[..., flagged] = np.nan
+        values = dict(zip(("position", "velocity", "acceleration"), found))
+        solution = self._solution(values, tuple(motion), status, columns, size)
+        if flagged.size:
+            again = self.solve(x[:, flagged])
+            for level, array in solution.values.items():
+                array[..., flagged] = again.values[level]
+            solution.status[..., flagged] = again.status
+            solution.state["q"][..., flagged] = again.state["q"]
+        return solution
+
+    def _solution(self, values, motion, status, columns, size) -> Solution:
+        """The :class:`Solution` of the kinematic ``values`` and the ``motion`` ``(q, qd,
+        qdd)`` ``(n, n_t, size)``: with dynamics, the driving forces and reactions, and
+        a body's non-physical parameters as the status ``NON_PHYSICAL``."""
+        q, qd, qdd = motion
         if self.problem.has_dynamics:
             force, reaction = constrained_inverse_dynamics(self.problem, q, qd, qdd, columns)
             values = self.quantity_set.complete(values, force, reaction)
