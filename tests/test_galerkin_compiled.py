@@ -218,3 +218,31 @@ def test_a_kind_without_compiled_node_solves_refuses_numba():
     problem = mbuq.load(EXAMPLES / "ur5_tolerances.toml")
     with pytest.raises(OptionError, match="no compiled solver for quadrature nodes"):
         propagate(problem, "nisp", order=1, backend="numba")
+
+
+@needs_numba
+def test_the_compiled_scheme_runs_and_hands_back_what_it_cannot_finish(monkeypatch):
+    """Small square block systems are iterated by the compiled scheme; a time step it
+    cannot finish (here: the iteration budget) goes to the numpy scheme, whose error the
+    run raises, the same as on numpy."""
+    from mbuq.compiled import galerkin as compiled_galerkin
+    from mbuq.errors import ConvergenceError
+
+    finished = []
+    solve = compiled_galerkin.CompiledGalerkin.solve
+
+    def spy(self, *args, **kwargs):
+        out = solve(self, *args, **kwargs)
+        finished.append(out is not None)
+        return out
+
+    monkeypatch.setattr(compiled_galerkin.CompiledGalerkin, "solve", spy)
+    problem = mbuq.load(EXAMPLES / "fourbar_2d.toml")
+    propagate(problem, "galerkin", order=3, backend="numba")
+    assert finished == [True]
+    errors = []
+    for backend in ("numpy", "numba"):
+        with pytest.raises(ConvergenceError) as info:
+            propagate(problem, "galerkin", order=3, backend=backend, max_iter=1)
+        errors.append(str(info.value))
+    assert finished == [True, False] and errors[0] == errors[1]

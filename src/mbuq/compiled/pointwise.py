@@ -39,7 +39,7 @@ from .codegen import CODEGEN_VERSION, NumbaPrinter
 from .loader import CompileNotice, load
 
 __all__ = ["PointwiseKernel", "CompiledKernels", "compiled_kernels", "scheme_kernels",
-           "pointwise_source"]
+           "pointwise_source", "pointwise_function"]
 
 #: Part of every pointwise module's digest: bump when the generated code's shape changes.
 POINTWISE_VERSION = "1"
@@ -63,14 +63,20 @@ def pointwise_source(kernels) -> str:
     one function ``evaluate(group arrays…, out)``, each group array ``(rows_g, components)``
     and ``out`` ``(rows, total size)`` (the kernels' flat entries one after the other),
     where point ``r`` reads row ``r % rows_g`` of each group (a group that varies along
-    fewer, trailing batch axes is not copied to the full batch). Points are spread over
-    numba's threads.
+    fewer, trailing batch axes is not copied to the full batch).
 
     Raises
     ------
     BackendError
         When an expression cannot be printed for numba (an unsupported function).
     """
+    lines = ["import math", "import numba", "", ""] + pointwise_function(kernels, "evaluate")
+    return "\n".join(lines) + "\n"
+
+
+def pointwise_function(kernels, function: str) -> list:
+    """The source lines of the numba function ``function`` of :func:`pointwise_source` (for
+    modules that hold several; they import ``math`` and ``numba``)."""
     first = kernels[0]
     if any(len(k.groups) != len(first.groups) or
            any(a != b for (_, a), (_, b) in zip(k.groups, first.groups)) for k in kernels):
@@ -105,16 +111,15 @@ def pointwise_source(kernels) -> str:
     body += [f"{s} = {printer.doprint(e)}" for s, e in replacements]
     body += [f"out[row, {i}] = {printer.doprint(e)}" for i, e in enumerate(reduced)]
     groups = [f"a{g}" for g in range(len(first.groups))]
-    lines = ["import math", "import numba", "", "",
-             "@numba.njit(cache=True, nogil=True, error_model=\"numpy\")",
-             f"def evaluate({', '.join(groups + ['out'])}):",
+    lines = ["@numba.njit(cache=True, nogil=True, error_model=\"numpy\")",
+             f"def {function}({', '.join(groups + ['out'])}):",
              "    rows = out.shape[0]"]
     lines += [f"    n{g} = max(1, a{g}.shape[0])" for g in range(len(groups))]
     lines += ["    for row in range(rows):"]
     lines += ["        " + line for line in reads + body]
     if not reads and not body:
         lines += ["        pass"]
-    return "\n".join(lines) + "\n"
+    return lines + ["", ""]
 
 
 class PointwiseKernel:

@@ -24,6 +24,7 @@ import numpy as np
 
 from .. import compiled
 from ..compiled import backend as compiled_backend
+from ..compiled.galerkin import compiled_galerkin
 from ..compiled.pointwise import scheme_kernels
 from ..dynamics.constrained import constrained_inverse_dynamics
 from ..engine.model import Model, Solution, register_model
@@ -38,6 +39,7 @@ from .kinematic_galerkin import (
     COMPILED_FROM,
     NEWTON_KERNELS,
     SCHEME_KERNELS,
+    compiled_scheme_applies,
     galerkin_coefficients,
 )
 
@@ -271,15 +273,25 @@ class KinematicChain(Model):
         options = dict(options)
         backend = options.pop("backend")
         points = setup.n_nodes * self.n_times
+        options["scheme"] = None
         if not self.problem.symbolic.u_index or backend == "auto" and points < COMPILED_FROM:
             options["kernels"] = (self.problem.kernels, "numpy", None)
             return options
-        options["kernels"] = scheme_kernels(
-            self.problem, self.problem.kernels, backend, SCHEME_KERNELS,
-            f"problem {self.problem.name!r} (Galerkin)", together=(NEWTON_KERNELS,))
+        label = f"problem {self.problem.name!r} (Galerkin)"
+        options["kernels"] = scheme_kernels(self.problem, self.problem.kernels, backend,
+                                            SCHEME_KERNELS, label, together=(NEWTON_KERNELS,))
+        if options["kernels"][1] == "numba" and method == "galerkin" and \
+                compiled_scheme_applies(setup, len(self.problem.constraints),
+                                        len(self.problem.symbolic.u_index)):
+            try:
+                options["scheme"] = compiled_galerkin(self.problem, label)
+            except BackendError:
+                if backend == "numba":
+                    raise
         return options
 
-    def galerkin_coefficients(self, method, setup, screened, *, tol, max_iter, kernels):
+    def galerkin_coefficients(self, method, setup, screened, *, tol, max_iter, kernels,
+                              scheme):
         kernels, backend, note = kernels
         extra = {"backend": backend, **({"backend_note": note} if note else {})}
         if not self.problem.symbolic.u_index:
@@ -288,5 +300,5 @@ class KinematicChain(Model):
             return setup.project_solution(screened), {"newton_iterations": 0, **extra}
         q_nodes = np.transpose(screened.state["q"], (2, 1, 0))  # (n_nodes, n_t, n)
         levels, info = galerkin_coefficients(method, self.problem, self.quantity_set, setup,
-                                             q_nodes, tol, max_iter, kernels)
+                                             q_nodes, tol, max_iter, kernels, scheme)
         return levels, {**info, **extra}

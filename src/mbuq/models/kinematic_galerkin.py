@@ -38,6 +38,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.sparse.linalg import LinearOperator, gmres
 
+from ..compiled.galerkin import COMPILED_SCHEME_WORK
 from ..dynamics.constrained import constrained_inverse_dynamics
 from ..errors import ConvergenceError, SingularConfigurationError
 from ..kinematics.linalg import solve_stacked
@@ -76,7 +77,7 @@ _PER_STEP = False
 
 
 def galerkin_coefficients(method, problem, quantities, setup, q_nodes, tol, max_iter,
-                          kernels=None):
+                          kernels=None, scheme=None):
     """Coefficients ``{level: (n_terms, n_t, n_quantities)}`` and information of one
     intrusive scheme on a closed chain; see the module docstring.
 
@@ -96,13 +97,23 @@ def galerkin_coefficients(method, problem, quantities, setup, q_nodes, tol, max_
     kernels : mbuq.model.kernels.KernelSet or mbuq.compiled.pointwise.CompiledKernels, optional
         The kernels Φ, Φ_u, Φ_v, γ and the outputs are evaluated with (default: the
         problem's numpy kernels).
+    scheme : mbuq.compiled.galerkin.CompiledGalerkin, optional
+        The ``galerkin`` scheme compiled, used where its block systems are square and small
+        (:func:`compiled_scheme_applies`); a time step it cannot finish is solved again
+        here.
     """
     kernels = problem.kernels if kernels is None else kernels
     if _PER_STEP:
         return _per_step_coefficients(method, problem, quantities, setup, q_nodes, tol,
                                       max_iter, kernels)
     return _batched_coefficients(method, problem, quantities, setup, q_nodes, tol, max_iter,
-                                 kernels)
+                                 kernels, scheme)
+
+
+def compiled_scheme_applies(setup, n_c: int, k: int) -> bool:
+    """Whether the compiled scheme (:mod:`mbuq.compiled.galerkin`) solves these block
+    systems: square, and one block Jacobian's work within its limit."""
+    return n_c == k and (setup.basis.n_terms * k) ** 2 * setup.n_nodes <= COMPILED_SCHEME_WORK
 
 
 def _per_step_coefficients(method, problem, quantities, setup, q_nodes, tol, max_iter,
@@ -313,7 +324,8 @@ def _projected_step(setup, S, kern, U, v, vd, vdd, u_idx, v_idx, n, tol, max_ite
 # takes exactly the Newton sequence it takes on its own (:func:`_per_step_coefficients`).
 
 
-def _batched_coefficients(method, problem, quantities, setup, q_nodes, tol, max_iter, kern):
+def _batched_coefficients(method, problem, quantities, setup, q_nodes, tol, max_iter, kern,
+                          scheme=None):
     """:func:`galerkin_coefficients` with every time step solved together."""
     sm = problem.symbolic
     u_idx, v_idx = sm.u_index, sm.v_index
@@ -324,9 +336,15 @@ def _batched_coefficients(method, problem, quantities, setup, q_nodes, tol, max_
     drive = kern.drive.numpy(parameters, times[:, None])                 # (n_t, nodes, 3, r)
     v, vd, vdd = drive[..., 0, :], drive[..., 1, :], drive[..., 2, :]
     U0 = P @ np.moveaxis(q_nodes[..., u_idx], 1, 0)                      # (n_t, n_terms, k)
-    step = _batched_galerkin if method == "galerkin" else _batched_projected
-    U, Ud, Udd, its = step(setup, parameters, kern, U0, (v, vd, vdd), (u_idx, v_idx, n),
-                           tol, max_iter, times)
+    solved = None
+    if scheme is not None and method == "galerkin" and \
+            compiled_scheme_applies(setup, kern.phi.shape[0], len(u_idx)):
+        solved = scheme.solve(setup, parameters, U0, (v, vd, vdd), tol, max_iter)
+    if solved is None:
+        step = _batched_galerkin if method == "galerkin" else _batched_projected
+        solved = step(setup, parameters, kern, U0, (v, vd, vdd), (u_idx, v_idx, n), tol,
+                      max_iter, times)
+    U, Ud, Udd, its = solved
     q, qd, qdd = (_assemble(setup.design @ c, x, u_idx, v_idx, n)
                   for c, x in ((U, v), (Ud, vd), (Udd, vdd)))            # (n_t, nodes, n)
 

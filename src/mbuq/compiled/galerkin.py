@@ -1,0 +1,239 @@
+"""The stochastic Galerkin Newton iteration of a kinematic chain, compiled (#15).
+
+:mod:`mbuq.models.kinematic_galerkin` solves the Galerkin block systems of all time steps
+with numpy: a handful of array operations and BLAS/LAPACK calls per Newton iteration.
+For a small system (a few terms, a few dependent coordinates, tens of nodes: the thesis's
+four-bar has 20 unknowns and 49 nodes) those calls cost far more than their arithmetic.
+The generated function here runs the whole scheme of every time step in one compiled
+loop: the dependent coordinates at the nodes from the coefficients, Φ and Φ_u there (the
+pointwise code of :mod:`mbuq.compiled.pointwise`, one pass), the projected residual
+``R[l, c] = Σ_q P[l, q] Φ_c(q)`` and block Jacobian ``J[(l, c), (m, i)] = Σ_q P[l, q]
+Φ_u[q, c, i] Λ_m(ζ_q)``, its LU with partial pivoting (:mod:`mbuq.compiled.runtime`),
+the update and the convergence test ``max|ΔU| ≤ tol · max(1, max|U|)`` of the numpy
+scheme; then, at the converged coefficients, the velocity and acceleration systems with
+the same factors. Each time step starts from its own iterate and takes the same Newton
+sequence as the numpy scheme; the numbers agree to rounding.
+
+Used where the block systems are square and small (``(n_terms · k)² · n_nodes`` up to
+:data:`COMPILED_SCHEME_WORK`; above it BLAS forms the blocks faster). A time step the
+compiled loop cannot finish (an exactly zero pivot, no convergence, a non-finite value)
+is handed back: the caller runs the numpy scheme, which raises its own error.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import threading
+import weakref
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import BackendError, MissingDependencyError
+from . import available
+from .codegen import CODEGEN_VERSION
+from .loader import CompileNotice, load
+from .pointwise import pointwise_function
+
+__all__ = ["CompiledGalerkin", "compiled_galerkin", "COMPILED_SCHEME_WORK"]
+
+#: Largest ``(n_terms · k)² · n_nodes`` (multiply-adds of one block Jacobian) the compiled
+#: loop forms: above it the numpy scheme's one BLAS product over all time steps is faster.
+COMPILED_SCHEME_WORK = 400_000
+
+_SCHEMES: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+_LOCK = threading.Lock()
+
+#: The driver: every time step's Newton iteration and rates. Arrays: U (n_t, T, k) the
+#: starting coefficients (overwritten), D (Q, T) the design, P (T, Q) the projector,
+#: S (Q, m) the node parameters, V, VD, VDD (n_t, Q, r) the drive at the nodes.
+_DRIVER = '''
+@numba.njit(cache=True, nogil=True, error_model="numpy")
+def _nodes(U, D, V, t, u_idx, v_idx, q):
+    for a in range(D.shape[0]):
+        for i in range(U.shape[2]):
+            total = 0.0
+            for m in range(D.shape[1]):
+                total += D[a, m] * U[t, m, i]
+            q[a, u_idx[i]] = total
+        for i in range(V.shape[2]):
+            q[a, v_idx[i]] = V[t, a, i]
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy")
+def _jacobian(P, D, newton, k, A):
+    T, Q = P.shape
+    for l in range(T):
+        for c in range(k):
+            for m in range(T):
+                for i in range(k):
+                    total = 0.0
+                    for a in range(Q):
+                        total += P[l, a] * newton[a, k + c * k + i] * D[a, m]
+                    A[l * k + c, m * k + i] = total
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy")
+def _project(P, values, k, b):
+    T, Q = P.shape
+    for l in range(T):
+        for c in range(k):
+            total = 0.0
+            for a in range(Q):
+                total += P[l, a] * values[a, c]
+            b[l * k + c] = total
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy")
+def solve_motion(U, D, P, S, V, VD, VDD, u_idx, v_idx, tol, max_iter, Ud, Udd, its):
+    """Returns 0, or 1 + the first time step it could not finish."""
+    n_t, T, k = U.shape
+    Q, r = D.shape[0], V.shape[2]
+    n = k + r
+    size = T * k
+    q = np.empty((Q, n))
+    qd = np.empty((Q, n))
+    newton = np.empty((Q, k + k * k))
+    jac_v = np.empty((Q, k * r))
+    gam = np.empty((Q, k))
+    rhs = np.empty((Q, k))
+    A = np.empty((size, size))
+    b = np.empty(size)
+    piv = np.zeros(size, dtype=np.int64)
+    for t in range(n_t):
+        converged = False
+        for it in range(1, max_iter + 1):
+            _nodes(U, D, V, t, u_idx, v_idx, q)
+            newton_kernel(q, S, newton)
+            _project(P, newton, k, b)
+            _jacobian(P, D, newton, k, A)
+            lu_factor(A, piv)
+            for j in range(size):
+                if A[j, j] == 0.0:
+                    return 1 + t
+                b[j] = -b[j]
+            lu_solve(A, piv, b)
+            step, largest = 0.0, 0.0
+            for m in range(T):
+                for i in range(k):
+                    U[t, m, i] += b[m * k + i]
+                    if not (abs(U[t, m, i]) < np.inf):
+                        return 1 + t
+                    step = max(step, abs(b[m * k + i]))
+                    largest = max(largest, abs(U[t, m, i]))
+            if step <= tol * max(1.0, largest):
+                converged = True
+                its[t] = it
+                break
+        if not converged:
+            return 1 + t
+        _nodes(U, D, V, t, u_idx, v_idx, q)
+        newton_kernel(q, S, newton)
+        _jacobian(P, D, newton, k, A)
+        lu_factor(A, piv)
+        for j in range(size):
+            if A[j, j] == 0.0:
+                return 1 + t
+        jac_v_kernel(q, S, jac_v)
+        for a in range(Q):
+            for c in range(k):
+                total = 0.0
+                for i in range(r):
+                    total += jac_v[a, c * r + i] * VD[t, a, i]
+                rhs[a, c] = -total
+        _project(P, rhs, k, b)
+        lu_solve(A, piv, b)
+        for m in range(T):
+            for i in range(k):
+                Ud[t, m, i] = b[m * k + i]
+        _nodes(Ud, D, VD, t, u_idx, v_idx, qd)
+        gamma_kernel(q, qd, S, gam)
+        for a in range(Q):
+            for c in range(k):
+                total = gam[a, c]
+                for i in range(r):
+                    total += jac_v[a, c * r + i] * VDD[t, a, i]
+                rhs[a, c] = -total
+        _project(P, rhs, k, b)
+        lu_solve(A, piv, b)
+        for m in range(T):
+            for i in range(k):
+                Udd[t, m, i] = b[m * k + i]
+    return 0
+'''
+
+
+class _Source:
+    def __init__(self, source: str):
+        self.source = source
+        runtime = (Path(__file__).parent / "runtime.py").read_bytes()
+        self.digest = hashlib.sha256(source.encode() + runtime
+                                     + CODEGEN_VERSION.encode()).hexdigest()
+
+
+class CompiledGalerkin:
+    """The compiled Galerkin scheme of one problem (see the module docstring)."""
+
+    def __init__(self, problem):
+        kernels, sm = problem.kernels, problem.symbolic
+        lines = ["import math", "import numba", "import numpy as np",
+                 "from mbuq.compiled.runtime import lu_factor, lu_solve", "", ""]
+        lines += pointwise_function([kernels.phi, kernels.phi_u], "newton_kernel")
+        lines += pointwise_function([kernels.phi_v], "jac_v_kernel")
+        lines += pointwise_function([kernels.gamma], "gamma_kernel")
+        self.code = _Source("\n".join(lines) + _DRIVER)
+        self._solve = load(self.code, prefix="mbuq_gk").solve_motion
+        self.u_idx = np.asarray(sm.u_index, dtype=np.int64)
+        self.v_idx = np.asarray(sm.v_index, dtype=np.int64)
+
+    def solve(self, setup, parameters, U0, drive, tol, max_iter):
+        """Coefficients ``U, U̇, Ü`` ``(n_t, n_terms, k)`` and iteration counts of every time
+        step from ``U0``; None when some time step could not be finished here."""
+        U = np.array(U0, dtype=float, order="C")
+        Ud, Udd = np.empty_like(U), np.empty_like(U)
+        its = np.zeros(U.shape[0], dtype=np.int64)
+        v, vd, vdd = (np.ascontiguousarray(a, dtype=float) for a in drive)
+        failed = self._solve(U, np.ascontiguousarray(setup.design),
+                             np.ascontiguousarray(setup.projector),
+                             np.ascontiguousarray(parameters, dtype=float), v, vd, vdd,
+                             self.u_idx, self.v_idx, float(tol), int(max_iter), Ud, Udd, its)
+        return None if failed else (U, Ud, Udd, its)
+
+
+def compiled_galerkin(problem, label: str) -> CompiledGalerkin:
+    """The :class:`CompiledGalerkin` of ``problem``, generated and compiled (or loaded from
+    the cache) once per problem, and run once on a trivial case so that timed runs exclude
+    compiling; says so on stderr when compiling takes over a second.
+
+    Raises
+    ------
+    MissingDependencyError
+        numba is not installed.
+    BackendError
+        The scheme cannot be generated or compiled.
+    """
+    if not available():
+        raise MissingDependencyError("numba is not installed (pip install 'mbuq[fast]')")
+    with _LOCK:
+        found = _SCHEMES.get(problem)
+        if found is not None:
+            return found
+        notice = CompileNotice(label)
+        try:
+            found = CompiledGalerkin(problem)
+            k, r = found.u_idx.size, found.v_idx.size
+            m = len(problem.symbolic.s)
+            empty = np.zeros((0, 1, k))
+            found._solve(empty, np.zeros((1, 1)), np.zeros((1, 1)), np.ones((1, m)),
+                         np.zeros((0, 1, r)), np.zeros((0, 1, r)), np.zeros((0, 1, r)),
+                         found.u_idx, found.v_idx, 1e-9, 1, empty.copy(), empty.copy(),
+                         np.zeros(0, dtype=np.int64))
+        except BackendError:
+            raise
+        except Exception as exc:  # printer gaps, numba's typing and lowering errors
+            raise BackendError(f"{label}: the generated Galerkin scheme does not compile "
+                               f"({type(exc).__name__}: {str(exc).splitlines()[0]})") from exc
+        finally:
+            notice.done()
+        _SCHEMES[problem] = found
+        return found
