@@ -61,15 +61,32 @@ def _nodes(U, D, V, t, u_idx, v_idx, q):
 
 
 @numba.njit(cache=True, nogil=True, error_model="numpy")
-def _jacobian(P, D, newton, k, A):
+def _pairs(P, D):
+    """G[l, m, a] = P[l, a] D[a, m]: node a's weight in block (l, m), fixed for the solve."""
     T, Q = P.shape
+    G = np.empty((T, T, Q))
     for l in range(T):
-        for c in range(k):
-            for m in range(T):
+        for m in range(T):
+            for a in range(Q):
+                G[l, m, a] = P[l, a] * D[a, m]
+    return G
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy")
+def _jacobian(G, newton, k, jt, A):
+    T, Q = G.shape[1], G.shape[2]
+    for ci in range(k * k):  # Φ_u node-last, so the sums below run over contiguous memory
+        for a in range(Q):
+            jt[ci, a] = newton[a, k + ci]
+    for l in range(T):
+        for m in range(T):
+            g = G[l, m]
+            for c in range(k):
                 for i in range(k):
+                    j = jt[c * k + i]
                     total = 0.0
                     for a in range(Q):
-                        total += P[l, a] * newton[a, k + c * k + i] * D[a, m]
+                        total += g[a] * j[a]
                     A[l * k + c, m * k + i] = total
 
 
@@ -100,13 +117,15 @@ def solve_motion(U, D, P, S, V, VD, VDD, u_idx, v_idx, tol, max_iter, Ud, Udd, i
     A = np.empty((size, size))
     b = np.empty(size)
     piv = np.zeros(size, dtype=np.int64)
+    G = _pairs(P, D)
+    jt = np.empty((k * k, Q))
     for t in range(n_t):
         converged = False
         for it in range(1, max_iter + 1):
             _nodes(U, D, V, t, u_idx, v_idx, q)
             newton_kernel(q, S, newton)
             _project(P, newton, k, b)
-            _jacobian(P, D, newton, k, A)
+            _jacobian(G, newton, k, jt, A)
             lu_factor(A, piv)
             for j in range(size):
                 if A[j, j] == 0.0:
@@ -129,7 +148,7 @@ def solve_motion(U, D, P, S, V, VD, VDD, u_idx, v_idx, tol, max_iter, Ud, Udd, i
             return 1 + t
         _nodes(U, D, V, t, u_idx, v_idx, q)
         newton_kernel(q, S, newton)
-        _jacobian(P, D, newton, k, A)
+        _jacobian(G, newton, k, jt, A)
         lu_factor(A, piv)
         for j in range(size):
             if A[j, j] == 0.0:

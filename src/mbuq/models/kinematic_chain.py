@@ -17,6 +17,7 @@ compiled with numba (:mod:`mbuq.compiled`).
 
 from __future__ import annotations
 
+import weakref
 from functools import cached_property
 from itertools import product
 
@@ -44,6 +45,8 @@ from .kinematic_galerkin import (
 )
 
 __all__ = ["KinematicChain", "KINEMATIC_LEVELS"]
+
+_QUANTITY_SETS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 
 #: The numpy solve's cost of one continuation step, and of one point in it (s), measured
 #: on the 2-core reference machine (slider-crank, 200 samples: 0.7 ms + 1 µs per point
@@ -116,7 +119,12 @@ class KinematicChain(Model):
 
     @cached_property
     def quantity_set(self) -> QuantitySet:
-        return QuantitySet.of(self.problem)
+        # Worked out once per problem (a problem is not changed after loading): it reads
+        # the symbolic model's drive expressions.
+        found = _QUANTITY_SETS.get(self.problem)
+        if found is None:
+            found = _QUANTITY_SETS[self.problem] = QuantitySet.of(self.problem)
+        return found
 
     @property
     def quantities(self) -> tuple:
@@ -212,8 +220,9 @@ class KinematicChain(Model):
         found, flagged = kernel.values(x)                         # (3, n_q, n_t, size)
         sm = self.problem.symbolic
         columns = self.problem.kernels.parameters.function(*x)
-        parameters = np.stack([np.broadcast_to(c, (size,)) for c in columns], axis=-1) \
-            if columns else np.zeros((size, 0))
+        parameters = np.empty((size, len(columns)))
+        for j, column in enumerate(columns):
+            parameters[:, j] = column  # a constant parameter broadcasts
         times = np.zeros(1) if self.times is None else self.times
         drive = self.problem.kernels.drive.numpy(parameters, times[:, None])  # (n_t, B, 3, r)
         n, k = len(sm.q), len(sm.u_index)
@@ -221,8 +230,9 @@ class KinematicChain(Model):
         motion[:, list(sm.u_index)] = found[:, :k]
         motion[:, list(sm.v_index)] = np.transpose(drive, (2, 3, 0, 1))
         status = np.zeros((times.size, size), dtype=np.int8)
-        motion[..., flagged] = np.nan  # undefined there: solved again below
-        found[..., flagged] = np.nan
+        if flagged.size:
+            motion[..., flagged] = np.nan  # undefined there: solved again below
+            found[..., flagged] = np.nan
         values = dict(zip(("position", "velocity", "acceleration"), found))
         solution = self._solution(values, tuple(motion), status, columns, size)
         if flagged.size:
