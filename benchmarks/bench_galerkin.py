@@ -195,10 +195,10 @@ def cases(quick):
     chain = mbuq.loads(chain_problem(CHAIN_RANDOM), source="chain.toml")
     scale = 1 if quick else 3
     return [
-        ("four-bar, 2 RV, order 3, 1 configuration", fourbar_2d, 3, 20 * scale),
-        (f"five-bar, 3 RV, order 4, {fivebar.time.size} times", fivebar, 4, scale),
-        (f"slider-crank, 1 RV, order 3, {slider.time.size} times", slider, 3, 2 * scale),
-        (f"SCARA, 4 RV, order 2, {scara.time.size} times", scara, 2, 2 * scale),
+        ("four-bar, 2 RV, order 3, 1 configuration", fourbar_2d, 3, 100 * scale),
+        (f"five-bar, 3 RV, order 4, {fivebar.time.size} times", fivebar, 4, 3 * scale),
+        (f"slider-crank, 1 RV, order 3, {slider.time.size} times", slider, 3, 4 * scale),
+        (f"SCARA, 4 RV, order 2, {scara.time.size} times", scara, 2, 3 * scale),
         (f"7-loop chain, {CHAIN_RANDOM} RV, order 2, 1 configuration", chain, 2, scale),
     ]
 

@@ -211,11 +211,13 @@ class CompiledGalerkin:
         U = np.array(U0, dtype=float, order="C")
         Ud, Udd = np.empty_like(U), np.empty_like(U)
         its = np.zeros(U.shape[0], dtype=np.int64)
-        v, vd, vdd = (np.ascontiguousarray(a, dtype=float) for a in drive)
-        failed = self._solve(U, np.ascontiguousarray(setup.design),
-                             np.ascontiguousarray(setup.projector),
-                             np.ascontiguousarray(parameters, dtype=float), v, vd, vdd,
-                             self.u_idx, self.v_idx, float(tol), int(max_iter), Ud, Udd, its)
+        # C-ordered and writable, the signature compiled beforehand (a read-only array, such
+        # as the cached design, is another type for numba).
+        design, projector, parameters, v, vd, vdd = (
+            np.require(a, float, ("C", "W"))
+            for a in (setup.design, setup.projector, parameters, *drive))
+        failed = self._solve(U, design, projector, parameters, v, vd, vdd, self.u_idx,
+                             self.v_idx, float(tol), int(max_iter), Ud, Udd, its)
         return None if failed else (U, Ud, Udd, its)
 
 

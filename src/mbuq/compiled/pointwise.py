@@ -186,7 +186,9 @@ class PointwiseKernel:
             trimmed = shape[next((i for i, d in enumerate(shape) if d != 1), len(shape)):]
             if len(trimmed) > len(batch) or batch[len(batch) - len(trimmed):] != trimmed:
                 a = np.broadcast_to(a, batch + a.shape[-1:])
-            flat.append(np.ascontiguousarray(a.reshape(-1, a.shape[-1])))
+            # Writable too: numba types a read-only array (a broadcast, a cached grid) as
+            # another signature, which it would load or compile inside a timed run.
+            flat.append(np.require(a.reshape(-1, a.shape[-1]), float, ("C", "W")))
         out = np.empty((rows, sum(self._sizes)))
         if rows and out.shape[1]:
             self._function(*flat, out)

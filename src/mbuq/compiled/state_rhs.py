@@ -162,10 +162,10 @@ class StateRHS:
         controller's ``(B or 1, m)`` or None (the plant's), ``desired`` ``(3, n)``."""
         out = np.empty_like(y)
         same = controller is None
-        rows = [np.ascontiguousarray(np.atleast_2d(a), dtype=float)
+        rows = [np.require(np.atleast_2d(a), float, ("C", "W"))
                 for a in (plant, plant if same else controller)]
-        self._function(np.ascontiguousarray(y, dtype=float), rows[0], rows[1],
-                       np.ascontiguousarray(desired, dtype=float), *self.gains, same,
+        self._function(np.require(y, float, ("C", "W")), rows[0], rows[1],
+                       np.require(desired, float, ("C", "W")), *self.gains, same,
                        self.integral, out)
         return out
 

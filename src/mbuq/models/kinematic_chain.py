@@ -164,6 +164,8 @@ class KinematicChain(Model):
 
     def prepare(self) -> None:
         self.problem.kernels.generate()
+        if self.problem.has_dynamics:  # M and N of the driving forces and reactions
+            self.problem.dynamics_model.prepare()
         _ = self.quantity_set, self.steps
         if not self.problem.redundant:  # the lean solver's kernels (square systems only)
             _ = self.solver.staged

@@ -145,6 +145,18 @@ def _grid_note(studies) -> str:
             "reaches a given accuracy with far fewer runs.\n")
 
 
+def _backend_note(studies) -> str:
+    """Which kernels the PCE runs used (their ``extra``): compiled where numba is installed
+    and the problem has compiled kernels (a study runs every order in one process)."""
+    compiled = sorted({s.problem.split(",")[0] for s in studies.values() for r in s.pce_runs
+                       if "numba" in (r.result.extra.get("backend"),
+                                      r.result.extra.get("node_solves"))})
+    if not compiled:
+        return "The PCE runs use the numpy kernels. "
+    return ("The PCE runs of " + ", ".join(compiled) + " use the compiled kernels "
+            "(`backend=\"numba\"`: node solves and Galerkin iteration), the others numpy. ")
+
+
 def write_report(out, mode, studies, plans, elapsed, machine) -> Path:
     """Write ``out/report.md``; return its path."""
     out = Path(out)
@@ -157,8 +169,8 @@ def write_report(out, mode, studies, plans, elapsed, machine) -> Path:
              "Over a motion the error is the largest over time divided by the largest "
              "reference magnitude over time. Wall times are of the propagation itself "
              "(symbolic derivation and kernel generation excluded, reported in each "
-             "`times.csv`). Each study's directory holds `study.json` (every number), "
-             "`tables.md` with CSV copies, and the figures.", ""]
+             "`times.csv`). " + _backend_note(studies) + "Each study's directory holds "
+             "`study.json` (every number), `tables.md` with CSV copies, and the figures.", ""]
 
     lines += ["## Times against the thesis", "",
               "The thesis's times (thesis ch. 3.4) were measured with MATLAB on 2016 hardware; "

@@ -31,11 +31,12 @@ from pathlib import Path
 
 import numpy as np
 
+from .. import compiled
 from ..engine import METHODS, propagate
 from ..engine.budget import BudgetError, note_long_run
-from ..engine.methods import budget_of, expected_seconds
+from ..engine.methods import accepts, budget_of, expected_seconds
 from ..engine.result import json_lists
-from ..errors import StudyError
+from ..errors import BackendError, StudyError
 from .units import quantity_units
 
 __all__ = [
@@ -374,13 +375,27 @@ REPEAT_BELOW_S = 0.2
 REPEATS = 5
 
 
+def _compiled_options(problem, method) -> dict:
+    """``backend="numba"`` for a study's PCE runs where numba is installed and the method
+    takes the option on this problem: a study runs every order of one problem in one
+    process, so loading the compiled code once pays (docs/decisions.md)."""
+    if compiled.available() and accepts(problem, method, "backend"):
+        return {"backend": "numba"}
+    return {}
+
+
 def _timed_pce(problem, method, order):
-    result = propagate(problem, method, order=order)
+    options = _compiled_options(problem, method)
+    try:
+        result = propagate(problem, method, order=order, **options)
+    except BackendError:  # no compiled kernel for this problem: the numpy path
+        options = {}
+        result = propagate(problem, method, order=order)
     best, spent = result, result.wall_time_s
     for _ in range(REPEATS - 1):
         if spent >= REPEAT_BELOW_S:
             break
-        again = propagate(problem, method, order=order)
+        again = propagate(problem, method, order=order, **options)
         spent += again.wall_time_s
         if again.wall_time_s < best.wall_time_s:
             best = again
