@@ -23,7 +23,7 @@ from ..moments import RunningMoments
 from .codegen import ROTATION_MAX, generate
 from .loader import load
 
-__all__ = ["CompiledKernel", "kernel_for", "KernelState"]
+__all__ = ["CompiledKernel", "kernel_for", "kernel_loaded", "KernelState"]
 
 _KERNELS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 _LOCK = threading.Lock()
@@ -154,6 +154,12 @@ class CompiledKernel:
             out[name] = RunningMoments(count, *(p.copy() for p in parts)) if count \
                 else RunningMoments()
         return out
+
+
+def kernel_loaded(problem) -> bool:
+    """Whether :func:`kernel_for` has the kernel of ``problem`` in memory already."""
+    with _LOCK:
+        return problem in _KERNELS
 
 
 def kernel_for(problem, steps=None) -> CompiledKernel:

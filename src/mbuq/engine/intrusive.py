@@ -53,11 +53,13 @@ def intrusive(method: str):
         estimate = intrusive_estimate(setup, screened, coefficients)
         estimate.info["time_s"] = time.perf_counter() - solved
         warnings = kink_warnings(model, setup, screened)
-        return setup.result(method, coefficients, wall, estimate, samples=None, seed=None,
-                            nodes=setup.n_nodes,
-                            extra={"quadrature": setup.grid.kind, "node_solves": nodes_on,
-                                   **extra},
-                            warnings=warnings)
+        result = setup.result(method, coefficients, wall, estimate, samples=None, seed=None,
+                              nodes=setup.n_nodes,
+                              extra={"quadrature": setup.grid.kind, "node_solves": nodes_on,
+                                     **extra},
+                              warnings=warnings)
+        result.setup_time_s += preparing  # compiling or loading the compiled kernels
+        return result
 
     run.__name__ = run.__qualname__ = method.replace("-", "_")
     run.__doc__ = (f"The {method} scheme of the model (see :mod:`mbuq.engine.intrusive`): "

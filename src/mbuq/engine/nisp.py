@@ -97,10 +97,12 @@ def nisp(model, *, order, truncation, q, quadrature, nodes, level, backend="nump
     smolyak = (order if level is None else int(level)) if quadrature == "smolyak" else None
     estimate = _timed(nisp_estimate, model, setup, solution, coefficients, smolyak)
     warnings = kink_warnings(model, setup, solution)
-    return setup.result("nisp", coefficients, wall, estimate, samples=None, seed=None,
-                        nodes=setup.n_nodes, extra={"quadrature": setup.grid.kind,
-                                                    "backend": nodes_on},
-                        warnings=warnings)
+    result = setup.result("nisp", coefficients, wall, estimate, samples=None, seed=None,
+                          nodes=setup.n_nodes, extra={"quadrature": setup.grid.kind,
+                                                      "backend": nodes_on},
+                          warnings=warnings)
+    result.setup_time_s += preparing  # compiling or loading the compiled node solver
+    return result
 
 
 def nisp_estimate(model, setup, solution, coefficients, level=None):

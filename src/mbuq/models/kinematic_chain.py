@@ -26,6 +26,7 @@ import numpy as np
 from .. import compiled
 from ..compiled import backend as compiled_backend
 from ..compiled.galerkin import compiled_galerkin
+from ..compiled.loader import CompileNotice
 from ..compiled.pointwise import scheme_kernels
 from ..dynamics.constrained import constrained_inverse_dynamics
 from ..engine.model import Model, Solution, register_model
@@ -39,6 +40,7 @@ from .inertials import check_tails, with_violations
 from .kinematic_galerkin import (
     COMPILED_FROM,
     NEWTON_KERNELS,
+    OUTPUT_KERNELS,
     SCHEME_KERNELS,
     compiled_scheme_applies,
     galerkin_coefficients,
@@ -201,12 +203,17 @@ class KinematicChain(Model):
         elif not compiled.available():
             raise MissingDependencyError("backend='numba': numba is not installed (pip "
                                          "install 'mbuq[fast]', or use backend='numpy')")
+        if compiled_backend.kernel_loaded(self.problem):
+            return self.solve_compiled, "numba"
+        notice = CompileNotice(f"problem {self.problem.name!r} (node solves)")
         try:
             compiled_backend.kernel_for(self.problem, self.steps)
         except BackendError:
             if backend == "numba":
                 raise
             return None, "numpy"
+        finally:
+            notice.done()
         return self.solve_compiled, "numba"
 
     def solve_compiled(self, x) -> Solution:
@@ -289,14 +296,18 @@ class KinematicChain(Model):
         if not self.problem.symbolic.u_index or backend == "auto" and points < COMPILED_FROM:
             options["kernels"] = (self.problem.kernels, "numpy", None)
             return options
-        label = f"problem {self.problem.name!r} (Galerkin)"
-        options["kernels"] = scheme_kernels(self.problem, self.problem.kernels, backend,
-                                            SCHEME_KERNELS, label, together=(NEWTON_KERNELS,))
-        if options["kernels"][1] == "numba" and method == "galerkin" and \
-                compiled_scheme_applies(setup, len(self.problem.constraints),
-                                        len(self.problem.symbolic.u_index)):
+        # Small square systems: the compiled iteration evaluates Φ, Φ_u, Φ_v and γ itself.
+        iterate = method == "galerkin" and compiled_scheme_applies(
+            setup, len(self.problem.constraints), len(self.problem.symbolic.u_index))
+        options["kernels"] = scheme_kernels(
+            self.problem, self.problem.kernels, backend,
+            OUTPUT_KERNELS if iterate else SCHEME_KERNELS,
+            f"problem {self.problem.name!r} (Galerkin kernels)",
+            together=() if iterate else (NEWTON_KERNELS,))
+        if options["kernels"][1] == "numba" and iterate:
             try:
-                options["scheme"] = compiled_galerkin(self.problem, label)
+                options["scheme"] = compiled_galerkin(
+                    self.problem, f"problem {self.problem.name!r} (Galerkin iteration)")
             except BackendError:
                 if backend == "numba":
                     raise

@@ -44,8 +44,8 @@ from ..errors import ConvergenceError, SingularConfigurationError
 from ..kinematics.linalg import solve_stacked
 from ..kinematics.solver import output_levels
 
-__all__ = ["galerkin_coefficients", "NEWTON_RTOL", "LINEAR_RTOL", "NEWTON_KERNELS",
-           "SCHEME_KERNELS"]
+__all__ = ["galerkin_coefficients", "compiled_scheme_applies", "NEWTON_RTOL", "LINEAR_RTOL",
+           "NEWTON_KERNELS", "SCHEME_KERNELS", "OUTPUT_KERNELS"]
 
 #: Largest cost (n_terms·k)²·n_nodes of forming the block Jacobian densely; above
 #: it the Galerkin systems are solved matrix-free by preconditioned GMRES.
@@ -65,6 +65,8 @@ NEWTON_KERNELS = ("phi", "phi_u")
 #: Every kernel the schemes evaluate at the nodes, for :mod:`mbuq.compiled.pointwise`.
 SCHEME_KERNELS = ("phi_u", "phi_v", "gamma", "outputs", "outputs_q", "outputs_qd",
                   "psi_gamma")
+#: Those of the outputs alone (what is left when the compiled iteration solves).
+OUTPUT_KERNELS = ("outputs", "outputs_q", "outputs_qd", "psi_gamma")
 #: Points (quadrature nodes × time steps) from which ``backend="auto"`` evaluates the
 #: kernels compiled: below it the numpy kernels are used. Compiled, Φ and Φ_u of a point
 #: take ~0.1 µs instead of ~0.3 µs (five-bar, 22 599 points: 1.8 ms instead of 6.1 ms
