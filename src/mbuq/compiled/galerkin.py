@@ -214,11 +214,17 @@ class CompiledGalerkin:
         # C-ordered and writable, the signature compiled beforehand (a read-only array, such
         # as the cached design, is another type for numba).
         design, projector, parameters, v, vd, vdd = (
-            np.require(a, float, ("C", "W"))
-            for a in (setup.design, setup.projector, parameters, *drive))
+            _writable(a) for a in (setup.design, setup.projector, parameters, *drive))
         failed = self._solve(U, design, projector, parameters, v, vd, vdd, self.u_idx,
                              self.v_idx, float(tol), int(max_iter), Ud, Udd, its)
         return None if failed else (U, Ud, Udd, its)
+
+
+def _writable(a) -> np.ndarray:
+    """``a`` as a writable C-ordered float array (a copy only when it is not one)."""
+    if a.dtype == np.float64 and a.flags.c_contiguous and a.flags.writeable:
+        return a
+    return np.array(a, dtype=float, order="C")
 
 
 def compiled_galerkin(problem, label: str) -> CompiledGalerkin:

@@ -35,6 +35,8 @@ is no longer updated, so each takes the Newton sequence it takes alone
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 from scipy.sparse.linalg import LinearOperator, gmres
 
@@ -164,9 +166,18 @@ def _per_step_coefficients(method, problem, quantities, setup, q_nodes, tol, max
 
 def _assemble(dependent, driven, u_idx, v_idx, n):
     out = np.empty(dependent.shape[:-1] + (n,))
-    out[..., u_idx] = dependent
-    out[..., v_idx] = driven
+    out[..., _index(tuple(u_idx))] = dependent
+    out[..., _index(tuple(v_idx))] = driven
     return out
+
+
+@functools.lru_cache(maxsize=256)
+def _index(positions: tuple):
+    """``positions`` as a slice when they are consecutive (the usual case: driven
+    coordinates declared first), which numpy assigns several times faster than a list."""
+    if positions and positions == tuple(range(positions[0], positions[-1] + 1)):
+        return slice(positions[0], positions[-1] + 1)
+    return list(positions)
 
 
 class _GalerkinOperator:
