@@ -108,7 +108,7 @@ def test_auto_backend(monkeypatch):
     error."""
     problem = mbuq.load(EXAMPLES / "fourbar_2d.toml")
     assert propagate(problem, "galerkin", order=2).extra["backend"] == "numpy"
-    monkeypatch.setattr(pointwise, "available", lambda: False)
+    monkeypatch.setattr(loader, "available", lambda: False)
     monkeypatch.setattr(closed_loop, "STATE_COMPILED_FROM", 0)
     control = mbuq.loads(INTEGRAL, source="pid.toml")
     result = propagate(control, "galerkin", order=1)

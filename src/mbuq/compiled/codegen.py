@@ -51,7 +51,8 @@ from ..kinematics.continuation import CORRECTION_RATIO, MOVE_STEP
 from ..model.quantities import QuantitySet
 from ..model.staged import Hoister
 
-__all__ = ["KernelCode", "generate", "NumbaPrinter", "ROTATION_MAX", "CODEGEN_VERSION"]
+__all__ = ["KernelCode", "generate", "NumbaPrinter", "source_salt", "ROTATION_MAX",
+           "CODEGEN_VERSION"]
 
 #: Largest change (rad) of a tracked angle carried by rotation; a larger Newton step
 #: or warm-start jump evaluates ``sin``/``cos`` afresh.
@@ -81,6 +82,14 @@ class NumbaPrinter(PythonCodePrinter):
             product = "*".join([base] * abs(int(exponent)))
             return f"({product})" if exponent > 0 else f"(1.0/({product}))"
         return super()._print_Pow(expr, rational=rational)
+
+
+def source_salt(runtime: bool = True) -> bytes:
+    """What a generated module's digest covers beside its text
+    (:class:`~mbuq.compiled.loader.GeneratedSource`): :data:`CODEGEN_VERSION` and, for a
+    module that imports :mod:`mbuq.compiled.runtime`, that file's bytes."""
+    salt = CODEGEN_VERSION.encode()
+    return salt + (Path(__file__).parent / "runtime.py").read_bytes() if runtime else salt
 
 
 class _Named(Hoister):

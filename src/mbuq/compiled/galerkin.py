@@ -22,17 +22,12 @@ is handed back: the caller runs the numpy scheme, which raises its own error.
 
 from __future__ import annotations
 
-import hashlib
-import threading
 import weakref
-from pathlib import Path
 
 import numpy as np
 
-from ..errors import BackendError, MissingDependencyError
-from . import available
-from .codegen import CODEGEN_VERSION
-from .loader import CompileNotice, load
+from .codegen import source_salt
+from .loader import GeneratedSource, compiled_once, load
 from .pointwise import pointwise_function
 
 __all__ = ["CompiledGalerkin", "compiled_galerkin", "COMPILED_SCHEME_WORK"]
@@ -42,7 +37,6 @@ __all__ = ["CompiledGalerkin", "compiled_galerkin", "COMPILED_SCHEME_WORK"]
 COMPILED_SCHEME_WORK = 400_000
 
 _SCHEMES: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
-_LOCK = threading.Lock()
 
 #: The driver: every time step's Newton iteration and rates. Arrays: U (n_t, T, k) the
 #: starting coefficients (overwritten), D (Q, T) the design, P (T, Q) the projector,
@@ -102,6 +96,25 @@ def _project(P, values, k, b):
 
 
 @numba.njit(cache=True, nogil=True, error_model="numpy")
+def _rate(P, A, piv, jac_v, W, t, base, rhs, b, out):
+    """``out[t]``: the Galerkin system with the factored ``A`` for the right-hand side
+    ``-(base + Φ_v w)`` at the nodes (velocities: base 0, w = v̇; accelerations: γ, v̈)."""
+    Q, k = rhs.shape
+    r = W.shape[2]
+    for a in range(Q):
+        for c in range(k):
+            total = base[a, c]
+            for i in range(r):
+                total += jac_v[a, c * r + i] * W[t, a, i]
+            rhs[a, c] = -total
+    _project(P, rhs, k, b)
+    lu_solve(A, piv, b)
+    for m in range(P.shape[0]):
+        for i in range(k):
+            out[t, m, i] = b[m * k + i]
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy")
 def solve_motion(U, D, P, S, V, VD, VDD, u_idx, v_idx, tol, max_iter, Ud, Udd, its):
     """Returns 0, or 1 + the first time step it could not finish."""
     n_t, T, k = U.shape
@@ -114,6 +127,7 @@ def solve_motion(U, D, P, S, V, VD, VDD, u_idx, v_idx, tol, max_iter, Ud, Udd, i
     jac_v = np.empty((Q, k * r))
     gam = np.empty((Q, k))
     rhs = np.empty((Q, k))
+    zero = np.zeros((Q, k))
     A = np.empty((size, size))
     b = np.empty(size)
     piv = np.zeros(size, dtype=np.int64)
@@ -154,40 +168,12 @@ def solve_motion(U, D, P, S, V, VD, VDD, u_idx, v_idx, tol, max_iter, Ud, Udd, i
             if A[j, j] == 0.0:
                 return 1 + t
         jac_v_kernel(q, S, jac_v)
-        for a in range(Q):
-            for c in range(k):
-                total = 0.0
-                for i in range(r):
-                    total += jac_v[a, c * r + i] * VD[t, a, i]
-                rhs[a, c] = -total
-        _project(P, rhs, k, b)
-        lu_solve(A, piv, b)
-        for m in range(T):
-            for i in range(k):
-                Ud[t, m, i] = b[m * k + i]
+        _rate(P, A, piv, jac_v, VD, t, zero, rhs, b, Ud)
         _nodes(Ud, D, VD, t, u_idx, v_idx, qd)
         gamma_kernel(q, qd, S, gam)
-        for a in range(Q):
-            for c in range(k):
-                total = gam[a, c]
-                for i in range(r):
-                    total += jac_v[a, c * r + i] * VDD[t, a, i]
-                rhs[a, c] = -total
-        _project(P, rhs, k, b)
-        lu_solve(A, piv, b)
-        for m in range(T):
-            for i in range(k):
-                Udd[t, m, i] = b[m * k + i]
+        _rate(P, A, piv, jac_v, VDD, t, gam, rhs, b, Udd)
     return 0
 '''
-
-
-class _Source:
-    def __init__(self, source: str):
-        self.source = source
-        runtime = (Path(__file__).parent / "runtime.py").read_bytes()
-        self.digest = hashlib.sha256(source.encode() + runtime
-                                     + CODEGEN_VERSION.encode()).hexdigest()
 
 
 class CompiledGalerkin:
@@ -200,7 +186,7 @@ class CompiledGalerkin:
         lines += pointwise_function([kernels.phi, kernels.phi_u], "newton_kernel")
         lines += pointwise_function([kernels.phi_v], "jac_v_kernel")
         lines += pointwise_function([kernels.gamma], "gamma_kernel")
-        self.code = _Source("\n".join(lines) + _DRIVER)
+        self.code = GeneratedSource("\n".join(lines) + _DRIVER, source_salt())
         self._solve = load(self.code, prefix="mbuq_gk").solve_motion
         self.u_idx = np.asarray(sm.u_index, dtype=np.int64)
         self.v_idx = np.asarray(sm.v_index, dtype=np.int64)
@@ -239,28 +225,14 @@ def compiled_galerkin(problem, label: str) -> CompiledGalerkin:
     BackendError
         The scheme cannot be generated or compiled.
     """
-    if not available():
-        raise MissingDependencyError("numba is not installed (pip install 'mbuq[fast]')")
-    with _LOCK:
-        found = _SCHEMES.get(problem)
-        if found is not None:
-            return found
-        notice = CompileNotice(label)
-        try:
-            found = CompiledGalerkin(problem)
-            k, r = found.u_idx.size, found.v_idx.size
-            m = len(problem.symbolic.s)
-            empty = np.zeros((0, 1, k))
-            found._solve(empty, np.zeros((1, 1)), np.zeros((1, 1)), np.ones((1, m)),
-                         np.zeros((0, 1, r)), np.zeros((0, 1, r)), np.zeros((0, 1, r)),
-                         found.u_idx, found.v_idx, 1e-9, 1, empty.copy(), empty.copy(),
-                         np.zeros(0, dtype=np.int64))
-        except BackendError:
-            raise
-        except Exception as exc:  # printer gaps, numba's typing and lowering errors
-            raise BackendError(f"{label}: the generated Galerkin scheme does not compile "
-                               f"({type(exc).__name__}: {str(exc).splitlines()[0]})") from exc
-        finally:
-            notice.done()
-        _SCHEMES[problem] = found
+    def build():
+        found = CompiledGalerkin(problem)
+        k, r = found.u_idx.size, found.v_idx.size
+        empty = np.zeros((0, 1, k))
+        found._solve(empty, np.zeros((1, 1)), np.zeros((1, 1)),
+                     np.ones((1, len(problem.symbolic.s))), np.zeros((0, 1, r)),
+                     np.zeros((0, 1, r)), np.zeros((0, 1, r)), found.u_idx, found.v_idx, 1e-9,
+                     1, empty.copy(), empty.copy(), np.zeros(0, dtype=np.int64))
         return found
+
+    return compiled_once(_SCHEMES, problem, label, build)

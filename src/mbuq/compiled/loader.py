@@ -32,16 +32,20 @@ import time
 import types
 from pathlib import Path
 
-from ..errors import BackendError
+from ..errors import BackendError, MissingDependencyError
 from ..io.atomic import write_atomically
+from . import available
 
-__all__ = ["load", "cache_dir", "private_folder", "CompileNotice", "NOTICE_AFTER"]
+__all__ = ["load", "cache_dir", "private_folder", "CompileNotice", "GeneratedSource",
+           "compiled_once", "NOTICE_AFTER"]
 
 #: Seconds of compiling after which :class:`CompileNotice` says on stderr that it compiles.
 NOTICE_AFTER = 1.0
 
 _MODULES: dict = {}
 _LOCK = threading.Lock()
+#: Held while something is built by :func:`compiled_once` (which then calls :func:`load`).
+_BUILD_LOCK = threading.RLock()
 
 
 def private_folder(folder: Path) -> str | None:
@@ -147,3 +151,46 @@ class CompileNotice:
         if self.said:
             sys.stderr.write(f"mbuq: compiled in {time.perf_counter() - self.start:.1f} s\n")
             sys.stderr.flush()
+
+
+class GeneratedSource:
+    """Generated module text and its digest, what :func:`load` takes: the SHA-256 of the
+    text and of ``salt`` (the generator's version and the bytes of the helpers the module
+    imports), so a changed generator or helper never meets a stale module."""
+
+    def __init__(self, source: str, salt: bytes = b""):
+        self.source = source
+        self.digest = hashlib.sha256(source.encode() + salt).hexdigest()
+
+
+def compiled_once(store, key, label: str, build):
+    """``store[key]``, else ``build()`` (which generates, loads and runs the compiled code
+    once, so that later calls are not compiling) kept there; said on stderr when it takes
+    over :data:`NOTICE_AFTER` seconds (:class:`CompileNotice`, ``label`` naming what).
+
+    Raises
+    ------
+    MissingDependencyError
+        numba is not installed.
+    BackendError
+        From ``build``, or any other error of it (numba's typing and lowering errors, a
+        printer gap) as one naming ``label``.
+    """
+    if not available():
+        raise MissingDependencyError("numba is not installed (pip install 'mbuq[fast]')")
+    with _BUILD_LOCK:
+        found = store.get(key)
+        if found is not None:
+            return found
+        notice = CompileNotice(label)
+        try:
+            found = build()
+        except BackendError:
+            raise
+        except Exception as exc:
+            raise BackendError(f"{label}: the generated code does not compile "
+                               f"({type(exc).__name__}: {str(exc).splitlines()[0]})") from exc
+        finally:
+            notice.done()
+        store[key] = found
+        return found

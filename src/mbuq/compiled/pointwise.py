@@ -25,18 +25,17 @@ time; :func:`compiled_kernels` says so on stderr when it takes longer than
 
 from __future__ import annotations
 
-import hashlib
 import threading
 import weakref
 
 import numpy as np
 import sympy
 
-from ..errors import BackendError, MissingDependencyError
+from ..errors import BackendError
+from ..model.options import choose_backend
 from ..model.staged import float_literals
-from . import available
-from .codegen import CODEGEN_VERSION, NumbaPrinter
-from .loader import CompileNotice, load
+from .codegen import NumbaPrinter, source_salt
+from .loader import GeneratedSource, compiled_once, load
 
 __all__ = ["PointwiseKernel", "CompiledKernels", "compiled_kernels", "scheme_kernels",
            "pointwise_source", "pointwise_function"]
@@ -46,15 +45,6 @@ POINTWISE_VERSION = "1"
 
 _SETS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 _LOCK = threading.Lock()
-
-
-class _Source:
-    """Generated module text and its digest (what :func:`mbuq.compiled.loader.load` takes)."""
-
-    def __init__(self, source: str):
-        self.source = source
-        self.digest = hashlib.sha256(
-            (source + CODEGEN_VERSION + POINTWISE_VERSION).encode()).hexdigest()
 
 
 def pointwise_source(kernels) -> str:
@@ -149,7 +139,8 @@ class PointwiseKernel:
         except Exception as exc:  # printer gaps (an unsupported function) and the like
             raise BackendError(f"kernel {self.name}: cannot generate compiled code "
                                f"({type(exc).__name__}: {exc})") from exc
-        self.code = _Source(source)
+        self.code = GeneratedSource(source, source_salt(runtime=False)
+                                    + POINTWISE_VERSION.encode())
         self._function = load(self.code, prefix="mbuq_pw").evaluate
 
     def compile(self) -> None:
@@ -252,31 +243,19 @@ def compiled_kernels(owner, kernels, names, label: str, together=()) -> Compiled
     BackendError
         A kernel that cannot be generated or compiled.
     """
-    if not available():
-        raise MissingDependencyError("numba is not installed (pip install 'mbuq[fast]')")
     together = tuple(tuple(group) for group in together)
-    key = (id(kernels), tuple(names), together)
+
+    def build():
+        compiled = {name: PointwiseKernel([getattr(kernels, name)]) for name in names}
+        fused = {group: PointwiseKernel([getattr(kernels, name) for name in group])
+                 for group in together}
+        for kernel in (*compiled.values(), *fused.values()):
+            kernel.compile()
+        return CompiledKernels(kernels, compiled, fused)
+
     with _LOCK:
         sets = _SETS.setdefault(owner, {})
-        found = sets.get(key)
-        if found is not None:
-            return found
-        notice = CompileNotice(label)
-        try:
-            compiled = {name: PointwiseKernel([getattr(kernels, name)]) for name in names}
-            fused = {group: PointwiseKernel([getattr(kernels, name) for name in group])
-                     for group in together}
-            for kernel in (*compiled.values(), *fused.values()):
-                kernel.compile()
-        except BackendError:
-            raise
-        except Exception as exc:  # numba's typing and lowering errors
-            raise BackendError(f"{label}: the generated kernels do not compile "
-                               f"({type(exc).__name__}: {str(exc).splitlines()[0]})") from exc
-        finally:
-            notice.done()
-        found = sets[key] = CompiledKernels(kernels, compiled, fused)
-        return found
+    return compiled_once(sets, (id(kernels), tuple(names), together), label, build)
 
 
 def scheme_kernels(owner, kernels, backend: str, names, label: str, together=()) -> tuple:
@@ -285,18 +264,7 @@ def scheme_kernels(owner, kernels, backend: str, names, label: str, together=())
     (:func:`compiled_kernels`; kernels of no entries stay numpy), raising what it raises;
     ``"auto"`` the compiled set when numba is installed and the kernels compile, else
     ``kernels`` with the reason as ``note``."""
-    if backend == "numpy":
-        return kernels, "numpy", None
     names = [n for n in names if int(np.prod(getattr(kernels, n).shape, dtype=int))]
-    try:
-        found = compiled_kernels(owner, kernels, names, label, together)
-    except MissingDependencyError as exc:
-        if backend == "numba":
-            raise MissingDependencyError(f"backend='numba': {exc} (or use backend='numpy')") \
-                from exc
-        return kernels, "numpy", str(exc)
-    except BackendError as exc:
-        if backend == "numba":
-            raise
-        return kernels, "numpy", str(exc)
-    return found, "numba", None
+    found, name, note = choose_backend(
+        backend, lambda: compiled_kernels(owner, kernels, names, label, together))
+    return (kernels if found is None else found), name, note

@@ -19,24 +19,19 @@ compiled and cached by :mod:`mbuq.compiled.loader` as every generated kernel is.
 
 from __future__ import annotations
 
-import hashlib
-import threading
 import weakref
-from pathlib import Path
 
 import numpy as np
 import sympy
 
-from ..errors import BackendError, MissingDependencyError
+from ..errors import BackendError
 from ..model.staged import float_literals
-from . import available
-from .codegen import CODEGEN_VERSION, NumbaPrinter
-from .loader import CompileNotice, load
+from .codegen import NumbaPrinter, source_salt
+from .loader import GeneratedSource, compiled_once, load
 
 __all__ = ["StateRHS", "state_rhs", "state_rhs_source"]
 
 _RHS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
-_LOCK = threading.Lock()
 
 
 def state_rhs_source(model) -> str:
@@ -127,14 +122,6 @@ def state_rhs_source(model) -> str:
     return "\n".join(lines) + "\n"
 
 
-class _Source:
-    def __init__(self, source: str):
-        self.source = source
-        runtime = (Path(__file__).parent / "runtime.py").read_bytes()
-        self.digest = hashlib.sha256(source.encode() + runtime
-                                     + CODEGEN_VERSION.encode()).hexdigest()
-
-
 class StateRHS:
     """The compiled closed-loop derivative of one open-chain control problem
     (:func:`state_rhs_source`); :meth:`derivative` as
@@ -145,7 +132,7 @@ class StateRHS:
         spec = problem.control
         self.n = len(model.q)
         try:
-            self.code = _Source(state_rhs_source(model))
+            self.code = GeneratedSource(state_rhs_source(model), source_salt())
         except BackendError:
             raise
         except Exception as exc:  # printer gaps (an unsupported function) and the like
@@ -181,25 +168,11 @@ def state_rhs(problem, label: str) -> StateRHS:
     BackendError
         The state system cannot be generated or compiled.
     """
-    if not available():
-        raise MissingDependencyError("numba is not installed (pip install 'mbuq[fast]')")
-    with _LOCK:
-        found = _RHS.get(problem)
-        if found is not None:
-            return found
-        notice = CompileNotice(label)
-        try:
-            found = StateRHS(problem)
-            n_state = (3 if found.integral else 2) * found.n
-            m = len(problem.dynamics_model.s)
-            found.derivative(np.zeros((1, n_state)), np.ones((1, m)), None,
-                             np.zeros((3, found.n)))
-        except BackendError:
-            raise
-        except Exception as exc:  # numba's typing and lowering errors
-            raise BackendError(f"{label}: the generated state system does not compile "
-                               f"({type(exc).__name__}: {str(exc).splitlines()[0]})") from exc
-        finally:
-            notice.done()
-        _RHS[problem] = found
+    def build():
+        found = StateRHS(problem)
+        n_state = (3 if found.integral else 2) * found.n
+        found.derivative(np.zeros((1, n_state)), np.ones((1, len(problem.dynamics_model.s))),
+                         None, np.zeros((3, found.n)))
         return found
+
+    return compiled_once(_RHS, problem, label, build)

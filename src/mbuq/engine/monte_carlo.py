@@ -54,7 +54,8 @@ import time as _time
 
 import numpy as np
 
-from ..errors import AssemblyError, BackendError, MissingDependencyError, OptionError
+from ..errors import AssemblyError, OptionError
+from ..model.options import choose_backend
 from ..moments import RunningMoments
 from .blocks import BLOCK, Block, BlockJob, Design, plan
 from .budget import MAX_SAMPLES, PILOT_FROM, BudgetError, chunk_cost, note_long_run
@@ -73,19 +74,10 @@ COMPILED_CHUNK = 2**16
 def _kernel(model, backend):
     """``(kernel or None, backend name, note)``: the compiled kernel to use, and why
     ``auto`` fell back to numpy."""
-    if backend == "numpy":
-        return None, "numpy", None
-    try:
-        kernel = model.compiled_kernel()  # generated and compiled now, outside the timed run
-    except MissingDependencyError as exc:
-        if backend == "numba":
-            raise MissingDependencyError(f"backend='numba': {exc} (or use backend='numpy')") \
-                from exc
-        return None, "numpy", str(exc)
-    except BackendError as exc:
-        if backend == "numba":
-            raise
-        return None, "numpy", str(exc)
+    # Generated and compiled now, outside the timed run.
+    kernel, name, note = choose_backend(backend, model.compiled_kernel)
+    if name == "numpy":
+        return None, name, note
     if kernel is None:
         if backend == "numba":
             # The option does not apply to this kind (an invalid flag, exit 2), unlike a

@@ -14,12 +14,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..errors import BackendError, MissingDependencyError
 from ..pce.multi_index import TRUNCATIONS
 from .answers import parse_probabilities, parse_thresholds
 from .dynamics import CONTROLLER_MODELS
 
 __all__ = ["Option", "OPTIONS", "ANALYSIS_KEYS", "METHOD_NAMES", "KINDS", "METHOD_KINDS",
-           "analysis_keys", "methods_for", "TRUNCATIONS", "QUADRATURES",
+           "choose_backend", "analysis_keys", "methods_for", "TRUNCATIONS", "QUADRATURES",
            "BACKENDS", "CONTROLLER_MODELS", "MOTIONS", "DEFAULT_ORDER", "DEFAULT_SAMPLES",
            "DEFAULT_DRAWS", "DESIGNS", "SELECTORS"]
 
@@ -198,3 +199,23 @@ def analysis_keys(kind: str) -> tuple:
 def methods_for(kind: str) -> tuple:
     """The method names that apply to a problem of ``kind``."""
     return tuple(m for m in METHOD_NAMES if kind in METHOD_KINDS.get(m, KINDS))
+
+
+def choose_backend(backend: str, build) -> tuple:
+    """What a ``backend`` option selects: ``(build(), "numba", None)``, or
+    ``(None, "numpy", why)``: ``"numpy"`` never builds; ``"auto"`` falls back where numba
+    is missing or the code cannot be generated, saying why; ``"numba"`` raises that
+    (:class:`~mbuq.errors.MissingDependencyError`, :class:`~mbuq.errors.BackendError`)."""
+    if backend == "numpy":
+        return None, "numpy", None
+    try:
+        return build(), "numba", None
+    except MissingDependencyError as exc:
+        if backend == "numba":
+            raise MissingDependencyError(f"backend='numba': {exc} (or use backend='numpy')") \
+                from exc
+        return None, "numpy", str(exc)
+    except BackendError as exc:
+        if backend == "numba":
+            raise
+        return None, "numpy", str(exc)
