@@ -246,3 +246,32 @@ def test_the_compiled_scheme_runs_and_hands_back_what_it_cannot_finish(monkeypat
             propagate(problem, "galerkin", order=3, backend=backend, max_iter=1)
         errors.append(str(info.value))
     assert finished == [True, False] and errors[0] == errors[1]
+
+
+def test_numba_where_nothing_is_compiled_is_an_error():
+    """The plant setting's closed-form motion and a control problem's nodes have no
+    compiled kernels: asked for, that is said, not silently run on numpy."""
+    from mbuq.errors import OptionError
+
+    problem = mbuq.load(EXAMPLES / "two_link_ctc.toml")
+    with pytest.raises(OptionError, match="closed-form motion"):
+        propagate(problem, "galerkin", order=1, controller_model="plant", backend="numba")
+    with pytest.raises(OptionError, match="no compiled solver for quadrature nodes"):
+        propagate(problem, "nisp", order=1, backend="numba")
+
+
+@needs_numba
+def test_problems_are_freed_after_compiled_runs():
+    """The compiled code is kept per problem, weakly: a problem no longer used goes."""
+    import gc
+    import weakref
+
+    refs = []
+    for name, options in (("fourbar_2d.toml", {}),
+                          ("two_link_ctc.toml", {"controller_model": "nominal"})):
+        problem = mbuq.load(EXAMPLES / name)
+        propagate(problem, "galerkin", order=1, backend="numba", **options)
+        refs.append(weakref.ref(problem))
+        del problem
+    gc.collect()
+    assert [ref() for ref in refs] == [None, None]

@@ -21,4 +21,3 @@ __all__ = ["available"]
 def available() -> bool:
     """Whether numba can be imported (the compiled backend's only extra dependency)."""
     return importlib.util.find_spec("numba") is not None
-

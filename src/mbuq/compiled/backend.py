@@ -16,6 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..errors import BackendError
 from ..kinematics.continuation import WATCH
 from ..kinematics.linalg import SINGULAR_TOL
 from ..kinematics.solver import MAX_ITER, TOL
@@ -168,6 +169,13 @@ def kernel_for(problem, steps=None) -> CompiledKernel:
     with _LOCK:
         kernel = _KERNELS.get(problem)
         if kernel is None:
-            kernel = CompiledKernel(problem, steps)
+            try:
+                kernel = CompiledKernel(problem, steps)
+            except BackendError:
+                raise
+            except Exception as exc:  # numba's typing and lowering errors
+                raise BackendError(f"problem {problem.name!r}: the generated kernel does not "
+                                   f"compile ({type(exc).__name__}: "
+                                   f"{str(exc).splitlines()[0] if str(exc) else ''})") from exc
             _KERNELS[problem] = kernel
         return kernel

@@ -15,9 +15,10 @@ the same factors. Each time step starts from its own iterate and takes the same 
 sequence as the numpy scheme; the numbers agree to rounding.
 
 Used where the block systems are square and small (``(n_terms · k)² · n_nodes`` up to
-:data:`COMPILED_SCHEME_WORK`; above it BLAS forms the blocks faster). A time step the
-compiled loop cannot finish (an exactly zero pivot, no convergence, a non-finite value)
-is handed back: the caller runs the numpy scheme, which raises its own error.
+:data:`COMPILED_SCHEME_WORK`; above it BLAS forms the blocks faster). When a time step
+cannot be finished here (an exactly zero pivot, no convergence, a non-finite value), the
+whole motion is handed back: the caller runs the numpy scheme, which raises its own
+error.
 """
 
 from __future__ import annotations

@@ -199,7 +199,9 @@ class CompiledKernels:
     (:class:`~mbuq.model.kernels.KernelSet`)."""
 
     def __init__(self, kernels, compiled: dict, together: dict):
-        self._kernels = kernels
+        # Weakly: the set is kept for the problem the kernels belong to, and a strong
+        # reference back would keep that problem alive in the cache for ever.
+        self._kernels = weakref.ref(kernels)
         self._compiled = compiled
         self._together = together
 
@@ -207,7 +209,7 @@ class CompiledKernels:
         compiled = self.__dict__.get("_compiled", {})
         if name in compiled:
             return compiled[name]
-        return getattr(self.__dict__["_kernels"], name)
+        return getattr(self.__dict__["_kernels"](), name)
 
     def together(self, names, *arrays) -> list:
         """The values of kernels ``names`` at the same arguments (batch first), in one

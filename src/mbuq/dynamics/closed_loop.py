@@ -119,20 +119,14 @@ class ClosedLoopSystem:
         Plant parameters per sample (SI units, ``problem.parameter_names`` order).
     controller : array_like, shape (m,) or (B, m), optional
         Controller parameters; default: the plant's (the ``plant`` setting).
-    kernels : object, optional
-        Where the M and N kernels of an open chain's right-hand side are read (``mass``,
-        ``bias``): default the problem's numpy kernels (its
-        :class:`~mbuq.model.dynamics.DynamicsModel`); the Galerkin state system passes
-        their compiled set (:mod:`mbuq.compiled.pointwise`).
     compiled : mbuq.compiled.state_rhs.StateRHS, optional
         An open chain's whole derivative compiled (the Galerkin state system's
         ``backend="numba"``); default: evaluated with numpy.
     """
 
-    def __init__(self, problem, plant, controller=None, kernels=None, compiled=None):
+    def __init__(self, problem, plant, controller=None, compiled=None):
         self.problem = problem
         self.model = problem.dynamics_model
-        self.kernels = self.model if kernels is None else kernels
         self.spec = problem.control
         self.n = len(problem.driven_names)
         self.plant = np.atleast_2d(np.asarray(plant, dtype=float))
@@ -205,11 +199,11 @@ class ClosedLoopSystem:
         if self.reduced is not None:
             mass_p, bias_p, mass_c, bias_c = self._reduced(t, y, q, qd, out)
         else:
-            mass_p = self.kernels.mass.numpy(q, plant)
-            bias_p = self.kernels.bias.numpy(q, qd, plant)
+            mass_p = self.model.mass.numpy(q, plant)
+            bias_p = self.model.bias.numpy(q, qd, plant)
             if not same:
-                mass_c = self.kernels.mass.numpy(q, controller)
-                bias_c = self.kernels.bias.numpy(q, qd, controller)
+                mass_c = self.model.mass.numpy(q, controller)
+                bias_c = self.model.bias.numpy(q, qd, controller)
         if same:
             # f - N_p = M_p (q̈_d - w): kept as a solve (not short-cut to q̈ = q̈_d - w)
             # so that the batch shows numerically that the motion is parameter-free.

@@ -42,7 +42,8 @@ def intrusive(method: str):
         setup = SpectralSetup.build(model, basis_of(model, order, truncation, q))
         prepared = time.perf_counter()
         # Compiled kernels are generated, compiled or loaded here: not propagation time.
-        solver, nodes_on = model.node_solver(scheme_options.get("backend", "numpy"), setup)
+        solver, nodes_on, nodes_note = model.node_solver(scheme_options.get("backend", "numpy"),
+                                                         setup, required=False)
         scheme_options = model.prepare_scheme(method, setup, scheme_options)
         preparing = time.perf_counter() - prepared
         screened = setup.solve_nodes(screen=True, solver=solver)
@@ -56,7 +57,8 @@ def intrusive(method: str):
         result = setup.result(method, coefficients, wall, estimate, samples=None, seed=None,
                               nodes=setup.n_nodes,
                               extra={"quadrature": setup.grid.kind, "node_solves": nodes_on,
-                                     **extra},
+                                     **({"node_solves_note": nodes_note} if nodes_note
+                                        else {}), **extra},
                               warnings=warnings)
         result.setup_time_s += preparing  # compiling or loading the compiled kernels
         return result

@@ -192,18 +192,20 @@ class Model:
         """
         return None
 
-    def node_solver(self, backend: str, setup):
-        """The function the spectral methods solve their nodes, corners and probes with
-        (:meth:`SpectralSetup.solve_nodes <mbuq.engine.spectral.SpectralSetup.solve_nodes>`)
-        for the ``backend`` option (``"numpy"``, ``"numba"``, ``"auto"``) on ``setup``'s
-        grid, prepared now (its compiled code loaded), before the timed run, and the
-        name of what it runs on (``"numpy"`` or ``"numba"``); None for the model's own
-        :meth:`solve` and :meth:`screen`. Default: None; ``"numba"`` is refused (no
-        compiled solver for this kind)."""
-        if backend == "numba":
+    def node_solver(self, backend: str, setup, required: bool = True) -> tuple:
+        """``(function, backend name, note)``: the function the spectral methods solve
+        their nodes, corners and probes with (:meth:`SpectralSetup.solve_nodes
+        <mbuq.engine.spectral.SpectralSetup.solve_nodes>`) for the ``backend`` option
+        (``"numpy"``, ``"numba"``, ``"auto"``) on ``setup``'s grid, prepared now (its
+        compiled code loaded) before the timed run; None for the model's own
+        :meth:`solve` and :meth:`screen`; the name of what it runs on; why ``"auto"`` (or,
+        not ``required``, ``"numba"``) fell back to numpy. ``required`` is False for an
+        intrusive scheme, whose ``backend`` also compiles the scheme itself. Default:
+        numpy; ``"numba"`` required is refused (no compiled node solver for this kind)."""
+        if backend == "numba" and required:
             raise OptionError(f"backend='numba': {self.kind} problems have no compiled solver "
                               "for quadrature nodes; use backend='numpy' or 'auto'")
-        return None, "numpy"
+        return None, "numpy", None
 
     def prepare_scheme(self, method: str, setup, options: dict) -> dict:
         """The options :meth:`galerkin_coefficients` takes, from the scheme's options

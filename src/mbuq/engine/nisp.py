@@ -57,7 +57,7 @@ def _check_resolution(basis, quadrature: str, nodes, level) -> None:
                           f"level of at least the order ({top}) to resolve the expansion")
 
 
-def nisp(model, *, order, truncation, q, quadrature, nodes, level, backend="numpy"):
+def nisp(model, *, order, truncation, q, quadrature, nodes, level, backend="auto"):
     """Non-intrusive spectral projection; see the module docstring.
 
     Parameters
@@ -87,7 +87,7 @@ def nisp(model, *, order, truncation, q, quadrature, nodes, level, backend="nump
     _check_resolution(basis, quadrature, nodes, level)
     setup = SpectralSetup.on(model, basis, quadrature, nodes, level)
     prepared = time.perf_counter()
-    solver, nodes_on = model.node_solver(backend, setup)
+    solver, nodes_on, note = model.node_solver(backend, setup)
     preparing = time.perf_counter() - prepared
     solution = setup.solve_nodes(solver=solver)
     coefficients = setup.project_solution(solution)
@@ -98,8 +98,9 @@ def nisp(model, *, order, truncation, q, quadrature, nodes, level, backend="nump
     estimate = _timed(nisp_estimate, model, setup, solution, coefficients, smolyak)
     warnings = kink_warnings(model, setup, solution)
     result = setup.result("nisp", coefficients, wall, estimate, samples=None, seed=None,
-                          nodes=setup.n_nodes, extra={"quadrature": setup.grid.kind,
-                                                      "backend": nodes_on},
+                          nodes=setup.n_nodes,
+                          extra={"quadrature": setup.grid.kind, "backend": nodes_on,
+                                 **({"backend_note": note} if note else {})},
                           warnings=warnings)
     result.setup_time_s += preparing  # compiling or loading the compiled node solver
     return result

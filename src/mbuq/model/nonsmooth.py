@@ -16,6 +16,7 @@ assembly check reports.)
 
 from __future__ import annotations
 
+import weakref
 from dataclasses import dataclass
 from functools import cached_property
 
@@ -124,8 +125,17 @@ class NonSmoothSet:
     """
 
     def __init__(self, problem):
-        self.problem = problem
+        # Weakly where it can: the set is cached for its problem (mbuq.engine.kinks), and a
+        # strong reference back would keep every problem ever run alive.
+        try:
+            self._problem = weakref.ref(problem)
+        except TypeError:
+            self._problem = lambda: problem
         self.terms = nonsmooth_terms(problem)
+
+    @property
+    def problem(self):
+        return self._problem()
 
     @cached_property
     def symbols(self) -> list:

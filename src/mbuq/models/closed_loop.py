@@ -34,13 +34,13 @@ from functools import cached_property
 
 import numpy as np
 
-from ..compiled.pointwise import scheme_kernels
 from ..compiled.state_rhs import state_rhs
 from ..dynamics import inverse_dynamics, mass_positive_definite, plant_motion, simulate
 from ..dynamics.closed_loop import SOLVER, ClosedLoopMotion, ClosedLoopSystem
 from ..dynamics.reduced import ReducedDynamics
 from ..engine.model import Model, Solution, register_model
-from ..errors import BackendError, OptionError
+from ..errors import OptionError
+from ..model.options import choose_backend
 from ..status import Status
 from .closed_loop_galerkin import galerkin_states, plant_forces_pc
 from .inertials import check_tails, with_violations
@@ -212,35 +212,27 @@ class ComputedTorqueLoop(Model):
                 values[level][..., good] = levels[level]
         return Solution(values, status)
 
-    def node_solver(self, backend, setup):
-        """The model's own solve and screen: the ``backend`` of a control problem is its
-        Galerkin state system's (:meth:`prepare_scheme`)."""
-        return None, "numpy"
-
     def prepare_scheme(self, method, setup, options) -> dict:
         """The Galerkin state system's right-hand side for its ``backend`` option, compiled
-        now (:mod:`mbuq.compiled.state_rhs`, and M, N for the forces:
-        :func:`~mbuq.compiled.pointwise.scheme_kernels`): an open chain's integrated state
-        system; ``"auto"`` compiles from :data:`STATE_COMPILED_FROM` nodes on."""
+        now (:mod:`mbuq.compiled.state_rhs`): an open chain's integrated state system;
+        ``"auto"`` compiles from :data:`STATE_COMPILED_FROM` nodes on, ``"numba"`` where
+        there is none (a closed chain, the plant setting's closed-form motion) is an
+        error."""
         options = dict(options)
         backend = options.pop("backend")
-        model = self.problem.dynamics_model
-        options["compiled"] = None
-        if self.closed or self._motion == "closed-form" or \
-                backend == "auto" and setup.n_nodes < STATE_COMPILED_FROM:
-            options["kernels"] = (model, "numpy", None)
+        options["compiled"], options["backend"] = None, ("numpy", None)
+        if self.closed or self._motion == "closed-form":
+            if backend == "numba":
+                what = "a closed chain's" if self.closed else "the closed-form motion's"
+                raise OptionError(f"backend='numba': {what} Galerkin scheme has no compiled "
+                                  "kernels (the nominal setting's integrated state system of "
+                                  "an open chain has); use backend='numpy' or 'auto'")
+            return options
+        if backend == "auto" and setup.n_nodes < STATE_COMPILED_FROM:
             return options
         label = f"problem {self.problem.name!r} (Galerkin state system)"
-        kernels, name, note = scheme_kernels(self.problem, model, backend, ("mass", "bias"),
-                                             label)
-        if name == "numba":
-            try:
-                options["compiled"] = state_rhs(self.problem, label)
-            except BackendError as exc:
-                if backend == "numba":
-                    raise
-                kernels, name, note = model, "numpy", str(exc)
-        options["kernels"] = (kernels, name, note)
+        found, name, note = choose_backend(backend, lambda: state_rhs(self.problem, label))
+        options["compiled"], options["backend"] = found, (name, note)
         return options
 
     @property
@@ -248,13 +240,13 @@ class ComputedTorqueLoop(Model):
         return self.motion or ("closed-form" if self.controller_model == "plant"
                                and not self.closed else "integrate")
 
-    def galerkin_coefficients(self, method, setup, screened, *, kernels, compiled):
-        kernels, backend, note = kernels
+    def galerkin_coefficients(self, method, setup, screened, *, compiled, backend):
+        backend, note = backend
         extra = {"backend": backend, **({"backend_note": note} if note else {})}
-        coefficients, info = self._galerkin(setup, kernels, compiled)
+        coefficients, info = self._galerkin(setup, compiled)
         return coefficients, {**info, **extra}
 
-    def _galerkin(self, setup, kernels, compiled):
+    def _galerkin(self, setup, compiled):
         problem = self.problem
         motion = self._motion
         if motion == "closed-form":
@@ -274,7 +266,7 @@ class ComputedTorqueLoop(Model):
                 coefficients["force"] = np.concatenate([coefficients["force"], blank], -1)
             return coefficients, {"motion": motion}
         coefficients, info = galerkin_states(problem, setup, self.controller, self.solver,
-                                             kernels, compiled)
+                                             compiled)
         return coefficients, {"motion": motion, **info}
 
 

@@ -87,8 +87,7 @@ def plant_forces_pc(problem, basis: Basis, motion: dict) -> np.ndarray:
     return np.stack([f.coefficients for f in forces], axis=-1)
 
 
-def galerkin_states(problem, setup, controller, settings: dict, kernels=None,
-                    compiled=None) -> tuple:
+def galerkin_states(problem, setup, controller, settings: dict, compiled=None) -> tuple:
     """Integrate the stochastic Galerkin system of the state coefficients.
 
     Parameters
@@ -98,9 +97,6 @@ def galerkin_states(problem, setup, controller, settings: dict, kernels=None,
         The controller's parameters (None: the plant's, at every node).
     settings : dict
         ``solve_ivp`` settings.
-    kernels : object, optional
-        The M and N kernels of the right-hand side (:class:`ClosedLoopSystem`'s
-        ``kernels``): default the problem's numpy kernels.
     compiled : mbuq.compiled.state_rhs.StateRHS, optional
         The whole right-hand side compiled (an open chain; :class:`ClosedLoopSystem`'s
         ``compiled``).
@@ -112,7 +108,7 @@ def galerkin_states(problem, setup, controller, settings: dict, kernels=None,
     """
     design, projector = setup.design, setup.projector                     # (K, P), (P, K)
     plant = problem.parameter_values(setup.points.T)
-    loop = ClosedLoopSystem(problem, plant, controller, kernels, compiled)
+    loop = ClosedLoopSystem(problem, plant, controller, compiled)
     spec = problem.control
     times = spec.time
     n_terms, n_state = setup.basis.n_terms, loop.n_state

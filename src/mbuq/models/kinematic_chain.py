@@ -34,6 +34,7 @@ from ..errors import BackendError, MissingDependencyError
 from ..kinematics.batch import BatchSolver
 from ..kinematics.memory import keep_heap_pad
 from ..kinematics.solver import motion_grid
+from ..model.options import choose_backend
 from ..model.quantities import QuantitySet
 from ..status import Status
 from .inertials import check_tails, with_violations
@@ -187,34 +188,34 @@ class KinematicChain(Model):
                   "acceleration": np.concatenate([qdd[index], zdd])}
         return self._solution(values, (q, qd, qdd), status, columns, size)
 
-    def node_solver(self, backend, setup):
-        """:meth:`solve_compiled` for ``backend="numba"`` (an error where this problem
-        has no compiled kernel: numba missing, a redundant system, velocity outputs), and
-        for ``"auto"`` where it has one and the numpy solve would take longer than loading
-        it (:data:`LOAD_SECONDS`); else None (:meth:`solve`). The kernel is loaded now.
-        Returns the function and ``"numba"`` or ``"numpy"``."""
+    def node_solver(self, backend, setup, required=True):
+        """:meth:`solve_compiled` for ``backend="numba"``, and for ``"auto"`` where the
+        numpy solve would take longer than loading the kernel (:data:`LOAD_SECONDS`); else
+        None (:meth:`solve`); the kernel is loaded now. Where it cannot be built (numba
+        missing, a redundant system, velocity outputs) ``"numba"`` required raises, else
+        the numpy solve is used and the reason returned as the note."""
         if backend == "numpy" or not self.problem.symbolic.u_index:
-            return None, "numpy"  # an open chain: explicit functions, nothing to solve
+            return None, "numpy", None  # an open chain: explicit functions, nothing to solve
         if backend == "auto":
             steps = 1 if self.steps is None else self.steps[0].size
             numpy_seconds = steps * (STEP_SECONDS + POINT_STEP_SECONDS * setup.n_nodes)
-            if numpy_seconds < LOAD_SECONDS or not compiled.available():
-                return None, "numpy"
-        elif not compiled.available():
-            raise MissingDependencyError("backend='numba': numba is not installed (pip "
-                                         "install 'mbuq[fast]', or use backend='numpy')")
+            if numpy_seconds < LOAD_SECONDS:
+                return None, "numpy", None
+        strict = backend == "numba" and required
+        found, name, note = choose_backend(backend if strict else "auto", self._node_kernel)
+        return (self.solve_compiled if found else None), name, note
+
+    def _node_kernel(self):
+        """The compiled kernel of :meth:`solve_compiled`, loaded (compiling is announced)."""
+        if not compiled.available():
+            raise MissingDependencyError("numba is not installed (pip install 'mbuq[fast]')")
         if compiled_backend.kernel_loaded(self.problem):
-            return self.solve_compiled, "numba"
+            return compiled_backend.kernel_for(self.problem, self.steps)
         notice = CompileNotice(f"problem {self.problem.name!r} (node solves)")
         try:
-            compiled_backend.kernel_for(self.problem, self.steps)
-        except BackendError:
-            if backend == "numba":
-                raise
-            return None, "numpy"
+            return compiled_backend.kernel_for(self.problem, self.steps)
         finally:
             notice.done()
-        return self.solve_compiled, "numba"
 
     def solve_compiled(self, x) -> Solution:
         """:meth:`solve` with the kinematics of every sample solved by the compiled kernel
@@ -297,20 +298,18 @@ class KinematicChain(Model):
             options["kernels"] = (self.problem.kernels, "numpy", None)
             return options
         # Small square systems: the compiled iteration evaluates Φ, Φ_u, Φ_v and γ itself.
-        iterate = method == "galerkin" and compiled_scheme_applies(
-            setup, len(self.problem.constraints), len(self.problem.symbolic.u_index))
-        options["kernels"] = scheme_kernels(
+        note = None
+        if method == "galerkin" and compiled_scheme_applies(
+                setup, len(self.problem.constraints), len(self.problem.symbolic.u_index)):
+            options["scheme"], _, note = choose_backend(backend, lambda: compiled_galerkin(
+                self.problem, f"problem {self.problem.name!r} (Galerkin iteration)"))
+        iterate = options["scheme"] is not None
+        kernels, name, kernels_note = scheme_kernels(
             self.problem, self.problem.kernels, backend,
             OUTPUT_KERNELS if iterate else SCHEME_KERNELS,
             f"problem {self.problem.name!r} (Galerkin kernels)",
             together=() if iterate else (NEWTON_KERNELS,))
-        if options["kernels"][1] == "numba" and iterate:
-            try:
-                options["scheme"] = compiled_galerkin(
-                    self.problem, f"problem {self.problem.name!r} (Galerkin iteration)")
-            except BackendError:
-                if backend == "numba":
-                    raise
+        options["kernels"] = (kernels, name, kernels_note or note)
         return options
 
     def galerkin_coefficients(self, method, setup, screened, *, tol, max_iter, kernels,

@@ -103,8 +103,8 @@ def galerkin_coefficients(method, problem, quantities, setup, q_nodes, tol, max_
         problem's numpy kernels).
     scheme : mbuq.compiled.galerkin.CompiledGalerkin, optional
         The ``galerkin`` scheme compiled, used where its block systems are square and small
-        (:func:`compiled_scheme_applies`); a time step it cannot finish is solved again
-        here.
+        (:func:`compiled_scheme_applies`); when some time step cannot be finished there, the
+        whole motion is solved again by the numpy scheme (which raises its own error).
     """
     kernels = problem.kernels if kernels is None else kernels
     if _PER_STEP:

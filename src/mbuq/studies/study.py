@@ -36,7 +36,7 @@ from ..engine import METHODS, propagate
 from ..engine.budget import BudgetError, note_long_run
 from ..engine.methods import accepts, budget_of, expected_seconds
 from ..engine.result import json_lists
-from ..errors import BackendError, StudyError
+from ..errors import BackendError, OptionError, StudyError
 from .units import quantity_units
 
 __all__ = [
@@ -388,7 +388,7 @@ def _timed_pce(problem, method, order):
     options = _compiled_options(problem, method)
     try:
         result = propagate(problem, method, order=order, **options)
-    except BackendError:  # no compiled kernel for this problem: the numpy path
+    except (BackendError, OptionError):  # nothing compiled for this problem: numpy
         options = {}
         result = propagate(problem, method, order=order)
     best, spent = result, result.wall_time_s
