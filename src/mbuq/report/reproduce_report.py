@@ -148,13 +148,13 @@ def _grid_note(studies) -> str:
 def _backend_note(studies) -> str:
     """Which kernels the PCE runs used (their ``extra``): compiled where numba is installed
     and the problem has compiled kernels (a study runs every order in one process)."""
-    compiled = sorted({s.problem.split(",")[0] for s in studies.values() for r in s.pce_runs
+    compiled = sorted({f"`{s.source}`" for s in studies.values() for r in s.pce_runs
                        if "numba" in (r.result.extra.get("backend"),
                                       r.result.extra.get("node_solves"))})
     if not compiled:
         return "The PCE runs use the numpy kernels. "
-    return ("The PCE runs of " + ", ".join(compiled) + " use the compiled kernels "
-            "(`backend=\"numba\"`: node solves and Galerkin iteration), the others numpy. ")
+    return ("The PCE runs of " + ", ".join(compiled) + " use compiled kernels "
+            "(`backend=\"numba\"`), the others numpy. ")
 
 
 def write_report(out, mode, studies, plans, elapsed, machine) -> Path:
