@@ -57,6 +57,9 @@ _QUANTITY_SETS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 #: import included, takes about LOAD_SECONDS. ``backend="auto"`` solves the nodes
 #: compiled when the numpy solve would take longer than that.
 STEP_SECONDS = 7e-4
+#: Why ``backend="numba"`` runs an open chain on numpy (said in ``extra``, not an error).
+OPEN_CHAIN = ("an open chain has no constraints to solve: its quantities are explicit "
+              "functions of the parameters, evaluated with numpy")
 POINT_STEP_SECONDS = 1e-6
 LOAD_SECONDS = 0.6
 
@@ -194,8 +197,10 @@ class KinematicChain(Model):
         None (:meth:`solve`); the kernel is loaded now. Where it cannot be built (numba
         missing, a redundant system, velocity outputs) ``"numba"`` required raises, else
         the numpy solve is used and the reason returned as the note."""
-        if backend == "numpy" or not self.problem.symbolic.u_index:
-            return None, "numpy", None  # an open chain: explicit functions, nothing to solve
+        if backend == "numpy":
+            return None, "numpy", None
+        if not self.problem.symbolic.u_index:
+            return None, "numpy", OPEN_CHAIN if backend == "numba" else None
         if backend == "auto":
             steps = 1 if self.steps is None else self.steps[0].size
             numpy_seconds = steps * (STEP_SECONDS + POINT_STEP_SECONDS * setup.n_nodes)
@@ -295,7 +300,9 @@ class KinematicChain(Model):
         points = setup.n_nodes * self.n_times
         options["scheme"] = None
         if not self.problem.symbolic.u_index or backend == "auto" and points < COMPILED_FROM:
-            options["kernels"] = (self.problem.kernels, "numpy", None)
+            note = OPEN_CHAIN if backend == "numba" and not self.problem.symbolic.u_index \
+                else None
+            options["kernels"] = (self.problem.kernels, "numpy", note)
             return options
         # Small square systems: the compiled iteration evaluates Φ, Φ_u, Φ_v and γ itself.
         note = None
