@@ -329,11 +329,12 @@ def estimate_pce(method: str, model, options: dict, quantities=None, given=(),
         dense = size * size * nodes <= DENSE_BUDGET
         if dense:
             mem["block Jacobian (terms*k)^2"] = 2.0 * size * size * n_t * _DOUBLE
-            pairs = float(terms) * terms * nodes
+            pairs = float(terms) * (terms + 1) / 2 * nodes
             if pairs <= DENSE_CHUNK:
-                # The weights that form every block of every time step in one product,
-                # and a chunk of those products (with its transposed copy).
-                mem["pair weights terms^2 x nodes"] = pairs * _DOUBLE
+                # The weights that form every block of every time step in one product
+                # (l <= m: the blocks are symmetric in them but for the norms), and a
+                # chunk of those products (with its transposed copy).
+                mem["pair weights terms^2/2 x nodes"] = pairs * _DOUBLE
                 mem["block products"] = 2.0 * min(DENSE_CHUNK, size * size * n_t) * _DOUBLE
             per_step = 2.0 * size * size * nodes + size**3
         else:

@@ -432,15 +432,39 @@ class _BlockSystems:
         return x.reshape(rhs.shape[0], rhs.shape[1], self.jac_u.shape[-1])
 
 
+class _PairWeights:
+    """The weight of node q in block ``(l, m)``, ``P[l, q] Λ_m(ζ_q) = H[l, m, q] / c_l²``
+    with ``H[l, m, q] = w_q Λ_l(ζ_q) Λ_m(ζ_q)`` symmetric in ``(l, m)``: ``weights`` holds
+    H for ``l ≤ m`` only, ``(n_terms (n_terms + 1) / 2, n_nodes)``, ``index[l, m]`` its row
+    of either order, ``norms`` the ``c_l²``. Fixed for the whole solve, so each Newton
+    iteration forms every block of every time step as one matrix product ``H @ Φ_u``, half
+    the work of all ``(l, m)``."""
+
+    def __init__(self, setup):
+        n_terms, design = setup.basis.n_terms, setup.design
+        upper_l, upper_m = np.triu_indices(n_terms)
+        weighted = design * setup.grid.weights[:, None]                    # w_q Λ_l(ζ_q)
+        # Row block by row block (l fixed, m >= l), so nothing beside the weights is big.
+        self.weights = np.empty((upper_l.size, setup.n_nodes))
+        row = 0
+        for l in range(n_terms):
+            self.weights[row:row + n_terms - l] = (design[:, l:] * weighted[:, l:l + 1]).T
+            row += n_terms - l
+        self.index = np.empty((n_terms, n_terms), dtype=np.intp)
+        self.index[upper_l, upper_m] = self.index[upper_m, upper_l] = np.arange(upper_l.size)
+        self.norms = setup.basis.norms
+
+    @staticmethod
+    def fit(setup) -> bool:
+        """Whether the weights stay within :data:`DENSE_CHUNK` doubles."""
+        n_terms = setup.basis.n_terms
+        return n_terms * (n_terms + 1) // 2 * setup.n_nodes <= DENSE_CHUNK
+
+
 def _pair_weights(setup):
-    """``G[l·M + m, q] = P[l, q] Λ_m(ζ_q)`` ``(n_terms², n_nodes)``, the weight of node q
-    in block ``(l, m)``: fixed for the whole solve, so each Newton iteration forms every
-    block of every time step as one matrix product ``G @ Φ_u``. None when it would exceed
-    :data:`DENSE_CHUNK` doubles (then :func:`_block_matrices` weights Φ_u by Λ instead)."""
-    n_terms = setup.basis.n_terms
-    if n_terms * n_terms * setup.n_nodes > DENSE_CHUNK:
-        return None
-    return (setup.projector[:, None, :] * setup.design.T[None, :, :]).reshape(-1, setup.n_nodes)
+    """:class:`_PairWeights` of ``setup``; None when they would exceed :data:`DENSE_CHUNK`
+    doubles (then :func:`_block_matrices` weights Φ_u by Λ instead)."""
+    return _PairWeights(setup) if _PairWeights.fit(setup) else None
 
 
 def _batched_dense(setup, n_c, k):
@@ -463,8 +487,10 @@ def _block_matrices(setup, jac_u, pairs=None):
         size = jac.shape[0]
         if pairs is not None:
             nodes_first = np.moveaxis(jac, 1, 0).reshape(n_nodes, -1)      # (q, t·c·k)
-            blocks = (pairs @ nodes_first).reshape(n_terms, n_terms, size, n_c, k)
-            out[start:start + chunk] = blocks.transpose(2, 0, 3, 1, 4)
+            blocks = (pairs.weights @ nodes_first)[pairs.index]         # (l, m, t·c·k)
+            blocks /= pairs.norms[:, None, None]
+            out[start:start + chunk] = blocks.reshape(
+                n_terms, n_terms, size, n_c, k).transpose(2, 0, 3, 1, 4)
         else:
             weighted = (jac[..., None] * setup.design[:, None, None, :]).reshape(
                 size, n_nodes, -1)
