@@ -30,7 +30,10 @@ Over a motion both schemes iterate every time step at once (#15): one call of ea
 generated kernel per Newton iteration over (time steps × nodes), the dense block
 Jacobians of all steps as one matrix product, one stacked solve; a converged time step
 is no longer updated, so each takes the Newton sequence it takes alone
-(:func:`_per_step_coefficients`, the reference path, selected by ``_PER_STEP``).
+(:func:`_per_step_coefficients`, the reference path, selected by ``_PER_STEP``). With the
+``backend="numba"`` option small square systems are iterated by the compiled scheme of
+:mod:`mbuq.compiled.galerkin` (:func:`compiled_scheme_applies`), larger ones here with
+their kernels compiled (:mod:`mbuq.compiled.pointwise`).
 """
 
 from __future__ import annotations
