@@ -107,7 +107,9 @@ def test_auto_backend(monkeypatch):
     numpy with the reason where numba is missing; numba asked for without it is an
     error."""
     problem = mbuq.load(EXAMPLES / "fourbar_2d.toml")
-    assert propagate(problem, "galerkin", order=2).extra["backend"] == "numpy"
+    result = propagate(problem, "galerkin", order=2)
+    assert (result.extra["backend"], result.extra["node_solves"]) == ("numpy", "numpy")
+    assert "auto" in result.extra["backend_note"] and "auto" in result.extra["node_solves_note"]
     monkeypatch.setattr(loader, "available", lambda: False)
     monkeypatch.setattr(closed_loop, "STATE_COMPILED_FROM", 0)
     control = mbuq.loads(INTEGRAL, source="pid.toml")
@@ -249,8 +251,9 @@ def test_the_compiled_scheme_runs_and_hands_back_what_it_cannot_finish(monkeypat
 
 
 def test_numba_where_nothing_is_compiled_is_an_error():
-    """The plant setting's closed-form motion and a control problem's nodes have no
-    compiled kernels: asked for, that is said, not silently run on numpy."""
+    """The plant setting's closed-form motion, a control problem's nodes and a robot's
+    Galerkin scheme have no compiled kernels: asked for, that is said, not silently run on
+    numpy."""
     from mbuq.errors import OptionError
 
     problem = mbuq.load(EXAMPLES / "two_link_ctc.toml")
@@ -258,6 +261,9 @@ def test_numba_where_nothing_is_compiled_is_an_error():
         propagate(problem, "galerkin", order=1, controller_model="plant", backend="numba")
     with pytest.raises(OptionError, match="no compiled solver for quadrature nodes"):
         propagate(problem, "nisp", order=1, backend="numba")
+    robot = mbuq.load(EXAMPLES / "ur5_tolerances.toml")
+    with pytest.raises(OptionError, match="robot's Galerkin scheme"):
+        propagate(robot, "galerkin", order=1, backend="numba")
 
 
 @needs_numba

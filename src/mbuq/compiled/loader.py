@@ -142,8 +142,8 @@ class CompileNotice:
 
     def _say(self) -> None:
         self.said = True
-        sys.stderr.write(f"mbuq: compiling the numba kernels of {self.label} (once: they are "
-                         f"cached in {cache_dir()})...\n")
+        sys.stderr.write(f"mbuq: compiling the numba kernels of {self.label} (once per "
+                         f"problem: they are cached in {cache_dir()})...\n")
         sys.stderr.flush()
 
     def done(self) -> None:

@@ -56,7 +56,8 @@ def intrusive(method: str):
         warnings = kink_warnings(model, setup, screened)
         result = setup.result(method, coefficients, wall, estimate, samples=None, seed=None,
                               nodes=setup.n_nodes,
-                              extra={"quadrature": setup.grid.kind, "node_solves": nodes_on,
+                              extra={"quadrature": setup.grid.kind, "backend": "numpy",
+                                     "node_solves": nodes_on,
                                      **({"node_solves_note": nodes_note} if nodes_note
                                         else {}), **extra},
                               warnings=warnings)

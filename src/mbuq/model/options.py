@@ -158,7 +158,8 @@ OPTIONS = {option.name: option for option in (
     Option("drop_failed", False, _flag,
            "leave failed samples out of the statistics instead of stopping"),
     Option("backend", "auto", _choice(BACKENDS),
-           "compiled kernels of Monte Carlo and the Galerkin schemes: numba, numpy, or auto"),
+           "compiled kernels (Monte Carlo, nisp, galerkin, projected-newton): numba, numpy, "
+           "or auto"),
     Option("block", None, _integer(1), "Monte Carlo samples per seeded block (default 2**18)"),
     Option("chunk", None, _integer(1), "Monte Carlo samples solved together (memory only)"),
     Option("workers", None, _integer(1), "threads in this process (default 1), or processes "

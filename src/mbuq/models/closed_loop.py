@@ -223,12 +223,19 @@ class ComputedTorqueLoop(Model):
         options["compiled"], options["backend"] = None, ("numpy", None)
         if self.closed or self._motion == "closed-form":
             if backend == "numba":
-                what = "a closed chain's" if self.closed else "the closed-form motion's"
-                raise OptionError(f"backend='numba': {what} Galerkin scheme has no compiled "
-                                  "kernels (the nominal setting's integrated state system of "
-                                  "an open chain has); use backend='numpy' or 'auto'")
+                if self.closed:
+                    raise OptionError("backend='numba': a closed chain's Galerkin state system "
+                                      "has no compiled kernels; use backend='numpy' or 'auto'")
+                raise OptionError("backend='numba': the closed-form motion has no compiled "
+                                  "kernels; motion='integrate' integrates the Galerkin state "
+                                  "system, which is compiled, or use backend='numpy' or "
+                                  "'auto'")
             return options
         if backend == "auto" and setup.n_nodes < STATE_COMPILED_FROM:
+            options["backend"] = ("numpy", (
+                f"auto: the state system on numpy below {STATE_COMPILED_FROM} nodes (here "
+                f"{setup.n_nodes}), where compiling would not repay loading it; "
+                "backend='numba' compiles it"))
             return options
         label = f"problem {self.problem.name!r} (Galerkin state system)"
         found, name, note = choose_backend(backend, lambda: state_rhs(self.problem, label))

@@ -205,7 +205,10 @@ class KinematicChain(Model):
             steps = 1 if self.steps is None else self.steps[0].size
             numpy_seconds = steps * (STEP_SECONDS + POINT_STEP_SECONDS * setup.n_nodes)
             if numpy_seconds < LOAD_SECONDS:
-                return None, "numpy", None
+                return None, "numpy", (
+                    f"auto: solved with numpy (estimated {numpy_seconds:.2g} s, less than "
+                    f"the ~{LOAD_SECONDS:g} s a fresh process takes to load compiled code); "
+                    "backend='numba' compiles them")
         strict = backend == "numba" and required
         found, name, note = choose_backend(backend if strict else "auto", self._node_kernel)
         return (self.solve_compiled if found else None), name, note
@@ -299,10 +302,15 @@ class KinematicChain(Model):
         backend = options.pop("backend")
         points = setup.n_nodes * self.n_times
         options["scheme"] = None
-        if not self.problem.symbolic.u_index or backend == "auto" and points < COMPILED_FROM:
-            note = OPEN_CHAIN if backend == "numba" and not self.problem.symbolic.u_index \
-                else None
+        if not self.problem.symbolic.u_index:
+            note = OPEN_CHAIN if backend == "numba" else None
             options["kernels"] = (self.problem.kernels, "numpy", note)
+            return options
+        if backend == "auto" and points < COMPILED_FROM:
+            options["kernels"] = (self.problem.kernels, "numpy", (
+                f"auto: numpy kernels below {COMPILED_FROM:,} nodes x time steps (here "
+                f"{points:,}), where compiled ones would not repay loading them; "
+                "backend='numba' compiles them"))
             return options
         # Small square systems: the compiled iteration evaluates Φ, Φ_u, Φ_v and γ itself.
         note = None

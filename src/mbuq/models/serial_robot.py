@@ -33,7 +33,7 @@ from functools import cached_property
 import numpy as np
 
 from ..engine.model import Model, Solution, register_model
-from ..errors import AssemblyError
+from ..errors import AssemblyError, OptionError
 from ..model.quantities import QuantitySet
 from ..pce import PolynomialChaos
 from ..status import Status
@@ -64,7 +64,7 @@ class SerialRobot(Model):
 
     kind = "robot"
     options = ()
-    intrusive = {"galerkin": ()}
+    intrusive = {"galerkin": ("backend",)}
     levels = KINEMATIC_LEVELS
 
     def __init__(self, problem):
@@ -174,6 +174,16 @@ class SerialRobot(Model):
             finite &= np.all(np.pi / 2 - np.abs(pitch) > GIMBAL_LOCK, axis=-1)
         status = np.where(finite.T, Status.OK, Status.INVALID_INPUT).astype(np.int8)
         return Solution(values, status)
+
+    def prepare_scheme(self, method, setup, options) -> dict:
+        """The ``backend`` option, which every intrusive scheme takes: PC arithmetic on the
+        frames' straight-line programs has no compiled kernels, so ``"numba"`` is refused."""
+        options = dict(options)
+        if options.pop("backend") == "numba":
+            raise OptionError("backend='numba': a robot's Galerkin scheme (PC arithmetic on "
+                              "its frames) has no compiled kernels; use backend='numpy' or "
+                              "'auto'")
+        return options
 
     def galerkin_coefficients(self, method, setup, screened):
         problem, basis = self.problem, setup.basis

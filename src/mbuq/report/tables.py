@@ -32,6 +32,11 @@ def _header(result) -> list[str]:
             what += f", {result.nodes} nodes"
         if result.samples is not None:
             what += f", {result.samples} samples"
+    backend = result.extra.get("backend")
+    if backend is not None:
+        nodes = result.extra.get("node_solves")
+        what += f", {backend} kernels" + (f" ({nodes} node solves)" if nodes not in (None,
+                                                                              backend) else "")
     lines.append(f"method {result.method}: {what}")
     lines.append(f"propagation {result.wall_time_s:.4g} s, setup {result.setup_time_s:.4g} s "
                  "(loading, derivation, kernels)")
