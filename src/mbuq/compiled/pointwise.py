@@ -2,8 +2,8 @@
 numba over a batch of points, for the intrusive schemes' hot loops (#15).
 
 The Galerkin schemes evaluate Φ, Φ_u, Φ_v, γ and the outputs at every quadrature node of
-every time step of a motion in each Newton iteration, and the control Galerkin state system
-evaluates M and N at every node in each right-hand side. The numpy kernels
+every time step of a motion in each Newton iteration (and :mod:`mbuq.compiled.galerkin`
+builds its iteration from the same generated functions). The numpy kernels
 (``sympy.lambdify``) allocate one temporary array per operation of the expression tree;
 the generated function here computes every entry of one point in registers, its common
 subexpressions shared (``sympy.cse``), in one compiled loop over the points.
