@@ -191,6 +191,16 @@ class CompiledGalerkin:
         self._solve = load(self.code, prefix="mbuq_gk").solve_motion
         self.u_idx = np.asarray(sm.u_index, dtype=np.int64)
         self.v_idx = np.asarray(sm.v_index, dtype=np.int64)
+        self.n_parameters = len(sm.s)
+
+    def compile(self) -> None:
+        """Compile now (or load numba's cache): one call on an empty motion, with the
+        argument types of :meth:`solve`."""
+        k, r, m = self.u_idx.size, self.v_idx.size, self.n_parameters
+        empty, drive = np.zeros((0, 1, k)), np.zeros((0, 1, r))
+        self._solve(empty, np.zeros((1, 1)), np.zeros((1, 1)), np.ones((1, m)), drive,
+                    drive.copy(), drive.copy(), self.u_idx, self.v_idx, 1e-9, 1, empty.copy(),
+                    empty.copy(), np.zeros(0, dtype=np.int64))
 
     def solve(self, setup, parameters, U0, drive, tol, max_iter):
         """Coefficients ``U, U̇, Ü`` ``(n_t, n_terms, k)`` and iteration counts of every time
@@ -228,12 +238,7 @@ def compiled_galerkin(problem, label: str) -> CompiledGalerkin:
     """
     def build():
         found = CompiledGalerkin(problem)
-        k, r = found.u_idx.size, found.v_idx.size
-        empty = np.zeros((0, 1, k))
-        found._solve(empty, np.zeros((1, 1)), np.zeros((1, 1)),
-                     np.ones((1, len(problem.symbolic.s))), np.zeros((0, 1, r)),
-                     np.zeros((0, 1, r)), np.zeros((0, 1, r)), found.u_idx, found.v_idx, 1e-9,
-                     1, empty.copy(), empty.copy(), np.zeros(0, dtype=np.int64))
+        found.compile()
         return found
 
     return compiled_once(_SCHEMES, problem, label, build)
