@@ -224,9 +224,9 @@ def test_a_kind_without_compiled_node_solves_refuses_numba():
 
 @needs_numba
 def test_the_compiled_scheme_runs_and_hands_back_what_it_cannot_finish(monkeypatch):
-    """Small square block systems are iterated by the compiled scheme; a time step it
-    cannot finish (here: the iteration budget) goes to the numpy scheme, whose error the
-    run raises, the same as on numpy."""
+    """Square systems (for galerkin: small ones) are iterated by the compiled schemes; a
+    time step they cannot finish (here: the iteration budget) sends the motion to the numpy
+    scheme, whose error the run raises, the same as on numpy."""
     from mbuq.compiled import galerkin as compiled_galerkin
     from mbuq.errors import ConvergenceError
 
@@ -240,14 +240,17 @@ def test_the_compiled_scheme_runs_and_hands_back_what_it_cannot_finish(monkeypat
 
     monkeypatch.setattr(compiled_galerkin.CompiledGalerkin, "solve", spy)
     problem = mbuq.load(EXAMPLES / "fourbar_2d.toml")
-    propagate(problem, "galerkin", order=3, backend="numba")
-    assert finished == [True]
+    for method in ("galerkin", "projected-newton"):
+        finished.clear()
+        propagate(problem, method, order=3, backend="numba")
+        assert finished == [True]
+    finished.clear()
     errors = []
-    for backend in ("numpy", "numba"):
+    for backend in ("numpy", "numba"):  # galerkin takes 2 iterations here
         with pytest.raises(ConvergenceError) as info:
             propagate(problem, "galerkin", order=3, backend=backend, max_iter=1)
         errors.append(str(info.value))
-    assert finished == [True, False] and errors[0] == errors[1]
+    assert finished == [False] and errors[0] == errors[1]
 
 
 def test_numba_where_nothing_is_compiled_is_an_error():

@@ -27,6 +27,7 @@ import weakref
 
 import numpy as np
 
+from ..kinematics.linalg import SINGULAR_TOL
 from .codegen import source_salt
 from .loader import GeneratedSource, compiled_once, load
 from .pointwise import pointwise_function
@@ -174,6 +175,104 @@ def solve_motion(U, D, P, S, V, VD, VDD, u_idx, v_idx, tol, max_iter, Ud, Udd, i
         gamma_kernel(q, qd, S, gam)
         _rate(P, A, piv, jac_v, VDD, t, gam, rhs, b, Udd)
     return 0
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy")
+def _solve_nodes(newton, rhs, singular_tol, M, piv, x):
+    """``x[a]``: Φ_u x = rhs at every node a (Φ_u from ``newton``); False where Φ_u is
+    singular (the Hadamard ratio test of the numpy path's stacked solve)."""
+    Q, k = rhs.shape
+    for a in range(Q):
+        for c in range(k):
+            for i in range(k):
+                M[c, i] = newton[a, k + c * k + i]
+        ratio = lu_factor(M, piv)
+        if not (abs(ratio) >= singular_tol):
+            return False
+        for c in range(k):
+            x[a, c] = rhs[a, c]
+        lu_solve(M, piv, x[a])
+    return True
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy")
+def _projected_rate(P, newton, jac_v, W, t, base, singular_tol, M, piv, rhs, x, out):
+    """``out[t] = P @ x``, x the pointwise solutions of Φ_u x = -(base + Φ_v w)."""
+    Q, k = rhs.shape
+    r = W.shape[2]
+    for a in range(Q):
+        for c in range(k):
+            total = base[a, c]
+            for i in range(r):
+                total += jac_v[a, c * r + i] * W[t, a, i]
+            rhs[a, c] = -total
+    if not _solve_nodes(newton, rhs, singular_tol, M, piv, x):
+        return False
+    for m in range(P.shape[0]):
+        for i in range(k):
+            total = 0.0
+            for a in range(Q):
+                total += P[m, a] * x[a, i]
+            out[t, m, i] = total
+    return True
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy")
+def solve_projected(U, D, P, S, V, VD, VDD, u_idx, v_idx, tol, max_iter, singular_tol, Ud,
+                    Udd, its):
+    """The projected-Newton scheme of every time step: a Newton step at every node, its
+    result projected; then the pointwise rates, projected. Returns as solve_motion."""
+    n_t, T, k = U.shape
+    Q, r = D.shape[0], V.shape[2]
+    q = np.empty((Q, k + r))
+    qd = np.empty((Q, k + r))
+    newton = np.empty((Q, k + k * k))
+    jac_v = np.empty((Q, k * r))
+    gam = np.empty((Q, k))
+    rhs = np.empty((Q, k))
+    x = np.empty((Q, k))
+    zero = np.zeros((Q, k))
+    M = np.empty((k, k))
+    piv = np.zeros(k, dtype=np.int64)
+    for t in range(n_t):
+        converged = False
+        for it in range(1, max_iter + 1):
+            _nodes(U, D, V, t, u_idx, v_idx, q)
+            newton_kernel(q, S, newton)
+            for a in range(Q):
+                for c in range(k):
+                    rhs[a, c] = -newton[a, c]
+            if not _solve_nodes(newton, rhs, singular_tol, M, piv, x):
+                return 1 + t
+            step, largest = 0.0, 0.0
+            for m in range(T):
+                for i in range(k):
+                    total = 0.0
+                    for a in range(Q):
+                        total += P[m, a] * (q[a, u_idx[i]] + x[a, i])
+                    if not (abs(total) < np.inf):
+                        return 1 + t
+                    step = max(step, abs(total - U[t, m, i]))
+                    largest = max(largest, abs(total))
+                    U[t, m, i] = total
+            if step <= tol * max(1.0, largest):
+                converged = True
+                its[t] = it
+                break
+        if not converged:
+            return 1 + t
+        _nodes(U, D, V, t, u_idx, v_idx, q)
+        newton_kernel(q, S, newton)
+        jac_v_kernel(q, S, jac_v)
+        if not _projected_rate(P, newton, jac_v, VD, t, zero, singular_tol, M, piv, rhs, x,
+                               Ud):
+            return 1 + t
+        _nodes(Ud, D, VD, t, u_idx, v_idx, qd)
+        gamma_kernel(q, qd, S, gam)
+        if not _projected_rate(P, newton, jac_v, VDD, t, gam, singular_tol, M, piv, rhs, x,
+                               Udd):
+            return 1 + t
+    return 0
 '''
 
 
@@ -188,23 +287,35 @@ class CompiledGalerkin:
         lines += pointwise_function([kernels.phi_v], "jac_v_kernel")
         lines += pointwise_function([kernels.gamma], "gamma_kernel")
         self.code = GeneratedSource("\n".join(lines) + _DRIVER, source_salt())
-        self._solve = load(self.code, prefix="mbuq_gk").solve_motion
+        module = load(self.code, prefix="mbuq_gk")
+        self._schemes = {"galerkin": module.solve_motion,
+                         "projected-newton": module.solve_projected}
         self.u_idx = np.asarray(sm.u_index, dtype=np.int64)
         self.v_idx = np.asarray(sm.v_index, dtype=np.int64)
         self.n_parameters = len(sm.s)
 
     def compile(self) -> None:
-        """Compile now (or load numba's cache): one call on an empty motion, with the
-        argument types of :meth:`solve`."""
+        """Compile now (or load numba's cache): one call of each scheme on an empty motion,
+        with the argument types of :meth:`solve`."""
         k, r, m = self.u_idx.size, self.v_idx.size, self.n_parameters
         empty, drive = np.zeros((0, 1, k)), np.zeros((0, 1, r))
-        self._solve(empty, np.zeros((1, 1)), np.zeros((1, 1)), np.ones((1, m)), drive,
-                    drive.copy(), drive.copy(), self.u_idx, self.v_idx, 1e-9, 1, empty.copy(),
-                    empty.copy(), np.zeros(0, dtype=np.int64))
+        for method in self._schemes:
+            self._run(method, empty, np.zeros((1, 1)), np.zeros((1, 1)), np.ones((1, m)),
+                      (drive, drive.copy(), drive.copy()), 1e-9, 1, empty.copy(),
+                      empty.copy(), np.zeros(0, dtype=np.int64))
 
-    def solve(self, setup, parameters, U0, drive, tol, max_iter):
+    def _run(self, method, U, design, projector, parameters, drive, tol, max_iter, Ud, Udd,
+             its) -> int:
+        common = (U, design, projector, parameters, *drive, self.u_idx, self.v_idx, float(tol),
+                  int(max_iter))
+        if method == "galerkin":
+            return self._schemes[method](*common, Ud, Udd, its)
+        return self._schemes[method](*common, SINGULAR_TOL, Ud, Udd, its)
+
+    def solve(self, setup, parameters, U0, drive, tol, max_iter, method="galerkin"):
         """Coefficients ``U, U̇, Ü`` ``(n_t, n_terms, k)`` and iteration counts of every time
-        step from ``U0``; None when some time step could not be finished here."""
+        step from ``U0`` by ``method`` (``"galerkin"`` or ``"projected-newton"``); None when
+        some time step could not be finished here."""
         U = np.array(U0, dtype=float, order="C")
         Ud, Udd = np.empty_like(U), np.empty_like(U)
         its = np.zeros(U.shape[0], dtype=np.int64)
@@ -212,8 +323,8 @@ class CompiledGalerkin:
         # as the cached design, is another type for numba).
         design, projector, parameters, v, vd, vdd = (
             _writable(a) for a in (setup.design, setup.projector, parameters, *drive))
-        failed = self._solve(U, design, projector, parameters, v, vd, vdd, self.u_idx,
-                             self.v_idx, float(tol), int(max_iter), Ud, Udd, its)
+        failed = self._run(method, U, design, projector, parameters, (v, vd, vdd), tol,
+                           max_iter, Ud, Udd, its)
         return None if failed else (U, Ud, Udd, its)
 
 

@@ -312,10 +312,10 @@ class KinematicChain(Model):
                 f"{points:,}), where compiled ones would not repay loading them; "
                 "backend='numba' compiles them"))
             return options
-        # Small square systems: the compiled iteration evaluates Φ, Φ_u, Φ_v and γ itself.
+        # The compiled iteration evaluates Φ, Φ_u, Φ_v and γ itself.
         note = None
-        if method == "galerkin" and compiled_scheme_applies(
-                setup, len(self.problem.constraints), len(self.problem.symbolic.u_index)):
+        if compiled_scheme_applies(method, setup, len(self.problem.constraints),
+                                   len(self.problem.symbolic.u_index)):
             options["scheme"], _, note = choose_backend(backend, lambda: compiled_galerkin(
                 self.problem, f"problem {self.problem.name!r} (Galerkin iteration)"))
         iterate = options["scheme"] is not None

@@ -105,9 +105,9 @@ def galerkin_coefficients(method, problem, quantities, setup, q_nodes, tol, max_
         The kernels Φ, Φ_u, Φ_v, γ and the outputs are evaluated with (default: the
         problem's numpy kernels).
     scheme : mbuq.compiled.galerkin.CompiledGalerkin, optional
-        The ``galerkin`` scheme compiled, used where its block systems are square and small
-        (:func:`compiled_scheme_applies`); when some time step cannot be finished there, the
-        whole motion is solved again by the numpy scheme (which raises its own error).
+        Both schemes compiled, used where :func:`compiled_scheme_applies`; when some time
+        step cannot be finished there, the whole motion is solved again by the numpy scheme
+        (which raises its own error).
     """
     kernels = problem.kernels if kernels is None else kernels
     if _PER_STEP:
@@ -117,10 +117,14 @@ def galerkin_coefficients(method, problem, quantities, setup, q_nodes, tol, max_
                                  kernels, scheme)
 
 
-def compiled_scheme_applies(setup, n_c: int, k: int) -> bool:
-    """Whether the compiled scheme (:mod:`mbuq.compiled.galerkin`) solves these block
-    systems: square, and one block Jacobian's work within its limit."""
-    return n_c == k and (setup.basis.n_terms * k) ** 2 * setup.n_nodes <= COMPILED_SCHEME_WORK
+def compiled_scheme_applies(method: str, setup, n_c: int, k: int) -> bool:
+    """Whether the compiled scheme (:mod:`mbuq.compiled.galerkin`) solves these systems:
+    square constraints, and for ``galerkin`` one block Jacobian's work within its limit
+    (projected Newton solves k × k systems at the nodes, which never outgrow it)."""
+    if n_c != k:
+        return False
+    return method != "galerkin" or \
+        (setup.basis.n_terms * k) ** 2 * setup.n_nodes <= COMPILED_SCHEME_WORK
 
 
 def _per_step_coefficients(method, problem, quantities, setup, q_nodes, tol, max_iter,
@@ -353,9 +357,9 @@ def _batched_coefficients(method, problem, quantities, setup, q_nodes, tol, max_
     v, vd, vdd = drive[..., 0, :], drive[..., 1, :], drive[..., 2, :]
     U0 = P @ np.moveaxis(q_nodes[..., u_idx], 1, 0)                      # (n_t, n_terms, k)
     solved = None
-    if scheme is not None and method == "galerkin" and \
-            compiled_scheme_applies(setup, kern.phi.shape[0], len(u_idx)):
-        solved = scheme.solve(setup, parameters, U0, (v, vd, vdd), tol, max_iter)
+    if scheme is not None and compiled_scheme_applies(method, setup, kern.phi.shape[0],
+                                                      len(u_idx)):
+        solved = scheme.solve(setup, parameters, U0, (v, vd, vdd), tol, max_iter, method)
     if solved is None:
         step = _batched_galerkin if method == "galerkin" else _batched_projected
         solved = step(setup, parameters, kern, U0, (v, vd, vdd), (u_idx, v_idx, n), tol,
