@@ -98,9 +98,8 @@ def _project(P, values, k, b):
 
 
 @numba.njit(cache=True, nogil=True, error_model="numpy")
-def _rate(P, A, piv, jac_v, W, t, base, rhs, b, out):
-    """``out[t]``: the Galerkin system with the factored ``A`` for the right-hand side
-    ``-(base + Φ_v w)`` at the nodes (velocities: base 0, w = v̇; accelerations: γ, v̈)."""
+def _rate_rhs(jac_v, W, t, base, rhs):
+    """``rhs = -(base + Φ_v w)`` at every node, ``w = W[t]`` (the drive's rate)."""
     Q, k = rhs.shape
     r = W.shape[2]
     for a in range(Q):
@@ -109,6 +108,14 @@ def _rate(P, A, piv, jac_v, W, t, base, rhs, b, out):
             for i in range(r):
                 total += jac_v[a, c * r + i] * W[t, a, i]
             rhs[a, c] = -total
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy")
+def _rate(P, A, piv, jac_v, W, t, base, rhs, b, out):
+    """``out[t]``: the Galerkin system with the factored ``A`` for the right-hand side
+    ``-(base + Φ_v w)`` at the nodes (velocities: base 0, w = v̇; accelerations: γ, v̈)."""
+    k = rhs.shape[1]
+    _rate_rhs(jac_v, W, t, base, rhs)
     _project(P, rhs, k, b)
     lu_solve(A, piv, b)
     for m in range(P.shape[0]):
@@ -199,13 +206,7 @@ def _solve_nodes(newton, rhs, singular_tol, M, piv, x):
 def _projected_rate(P, newton, jac_v, W, t, base, singular_tol, M, piv, rhs, x, out):
     """``out[t] = P @ x``, x the pointwise solutions of Φ_u x = -(base + Φ_v w)."""
     Q, k = rhs.shape
-    r = W.shape[2]
-    for a in range(Q):
-        for c in range(k):
-            total = base[a, c]
-            for i in range(r):
-                total += jac_v[a, c * r + i] * W[t, a, i]
-            rhs[a, c] = -total
+    _rate_rhs(jac_v, W, t, base, rhs)
     if not _solve_nodes(newton, rhs, singular_tol, M, piv, x):
         return False
     for m in range(P.shape[0]):
