@@ -22,7 +22,7 @@ from ..kinematics.linalg import SINGULAR_TOL
 from ..kinematics.solver import MAX_ITER, TOL
 from ..moments import RunningMoments
 from .codegen import ROTATION_MAX, generate
-from .loader import load
+from .loader import load, numba_array
 
 __all__ = ["CompiledKernel", "kernel_for", "kernel_loaded", "KernelState"]
 
@@ -113,11 +113,11 @@ class CompiledKernel:
             Offsets (within the chunk) of the flagged samples, for the numpy path.
         """
         if x is not None:
-            x = np.ascontiguousarray(x, dtype=float)
+            x = numba_array(x)
             size, grid_mode, values, strides, start = x.shape[1], False, self._empty_grid, \
                 self._no_strides, 0
         else:
-            grid_mode, values = True, np.ascontiguousarray(grid, dtype=float)
+            grid_mode, values = True, numba_array(grid)
             x = self._empty_x
             strides = np.ascontiguousarray(strides, dtype=np.int64)
         if state.hard.size < size:
@@ -135,7 +135,7 @@ class CompiledKernel:
         acceleration; the problem's reported quantities) for random-variable values ``x``
         ``(n_random, size)``, and the offsets of the samples flagged for the numpy path
         (their values undefined)."""
-        x = np.ascontiguousarray(x, dtype=float)
+        x = numba_array(x)
         size = x.shape[1]
         store = np.empty((size, self.n_values))
         flagged = self.run(self.state(size), x=x, store=store)

@@ -29,7 +29,7 @@ import numpy as np
 
 from ..kinematics.linalg import SINGULAR_TOL
 from .codegen import source_salt
-from .loader import GeneratedSource, compiled_once, load
+from .loader import GeneratedSource, compiled_once, load, numba_array
 from .pointwise import pointwise_function
 
 __all__ = ["CompiledGalerkin", "compiled_galerkin", "COMPILED_SCHEME_WORK"]
@@ -320,20 +320,11 @@ class CompiledGalerkin:
         U = np.array(U0, dtype=float, order="C")
         Ud, Udd = np.empty_like(U), np.empty_like(U)
         its = np.zeros(U.shape[0], dtype=np.int64)
-        # C-ordered and writable, the signature compiled beforehand (a read-only array, such
-        # as the cached design, is another type for numba).
         design, projector, parameters, v, vd, vdd = (
-            _writable(a) for a in (setup.design, setup.projector, parameters, *drive))
+            numba_array(a) for a in (setup.design, setup.projector, parameters, *drive))
         failed = self._run(method, U, design, projector, parameters, (v, vd, vdd), tol,
                            max_iter, Ud, Udd, its)
         return None if failed else (U, Ud, Udd, its)
-
-
-def _writable(a) -> np.ndarray:
-    """``a`` as a writable C-ordered float array (a copy only when it is not one)."""
-    if a.dtype == np.float64 and a.flags.c_contiguous and a.flags.writeable:
-        return a
-    return np.array(a, dtype=float, order="C")
 
 
 def compiled_galerkin(problem, label: str) -> CompiledGalerkin:

@@ -32,12 +32,14 @@ import time
 import types
 from pathlib import Path
 
+import numpy as np
+
 from ..errors import BackendError, MissingDependencyError
 from ..io.atomic import write_atomically
 from . import available
 
 __all__ = ["load", "cache_dir", "private_folder", "CompileNotice", "GeneratedSource",
-           "compiled_once", "NOTICE_AFTER"]
+           "compiled_once", "numba_array", "NOTICE_AFTER"]
 
 #: Seconds of compiling after which :class:`CompileNotice` says on stderr that it compiles.
 NOTICE_AFTER = 1.0
@@ -151,6 +153,17 @@ class CompileNotice:
         if self.said:
             sys.stderr.write(f"mbuq: compiled in {time.perf_counter() - self.start:.1f} s\n")
             sys.stderr.flush()
+
+
+def numba_array(a) -> np.ndarray:
+    """``a`` as a writable C-ordered float array, the argument type every generated
+    function is compiled for; a copy only when it is not one already (numba types a
+    read-only array, such as a cached grid or a broadcast, as another signature, which it
+    would load or compile inside a timed run)."""
+    a = np.asarray(a)
+    if a.dtype == np.float64 and a.flags.c_contiguous and a.flags.writeable:
+        return a
+    return np.array(a, dtype=float, order="C")
 
 
 class GeneratedSource:

@@ -35,7 +35,7 @@ from ..errors import BackendError
 from ..model.options import choose_backend
 from ..model.staged import float_literals
 from .codegen import NumbaPrinter, source_salt
-from .loader import GeneratedSource, compiled_once, load
+from .loader import GeneratedSource, compiled_once, load, numba_array
 
 __all__ = ["PointwiseKernel", "CompiledKernels", "compiled_kernels", "scheme_kernels",
            "pointwise_source", "pointwise_function"]
@@ -177,9 +177,7 @@ class PointwiseKernel:
             trimmed = shape[next((i for i, d in enumerate(shape) if d != 1), len(shape)):]
             if len(trimmed) > len(batch) or batch[len(batch) - len(trimmed):] != trimmed:
                 a = np.broadcast_to(a, batch + a.shape[-1:])
-            # Writable too: numba types a read-only array (a broadcast, a cached grid) as
-            # another signature, which it would load or compile inside a timed run.
-            flat.append(np.require(a.reshape(-1, a.shape[-1]), float, ("C", "W")))
+            flat.append(numba_array(a.reshape(-1, a.shape[-1])))
         out = np.empty((rows, sum(self._sizes)))
         if rows and out.shape[1]:
             self._function(*flat, out)

@@ -27,7 +27,7 @@ import sympy
 from ..errors import BackendError
 from ..model.staged import float_literals
 from .codegen import NumbaPrinter, source_salt
-from .loader import GeneratedSource, compiled_once, load
+from .loader import GeneratedSource, compiled_once, load, numba_array
 
 __all__ = ["StateRHS", "state_rhs", "state_rhs_source"]
 
@@ -149,10 +149,8 @@ class StateRHS:
         controller's ``(B or 1, m)`` or None (the plant's), ``desired`` ``(3, n)``."""
         out = np.empty_like(y)
         same = controller is None
-        rows = [np.require(np.atleast_2d(a), float, ("C", "W"))
-                for a in (plant, plant if same else controller)]
-        self._function(np.require(y, float, ("C", "W")), rows[0], rows[1],
-                       np.require(desired, float, ("C", "W")), *self.gains, same,
+        rows = [numba_array(np.atleast_2d(a)) for a in (plant, plant if same else controller)]
+        self._function(numba_array(y), rows[0], rows[1], numba_array(desired), *self.gains, same,
                        self.integral, out)
         return out
 
